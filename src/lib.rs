@@ -1,0 +1,17 @@
+//! # tactile-grasp
+//!
+//! A headless testbed for tactile-aware grasp refinement of multi-finger robot hands.
+//!
+//! Data flows one way through the modules:
+//!
+//! ```text
+//! model (URDF + hand.toml, kinematics) ─► sim (Rapier world, ground truth)
+//! ```
+//!
+//! Units are SI everywhere (m, kg, s, N, Pa, rad). Physics runs in `f32` (Rapier);
+//! kinematics run in `f64` (nalgebra). The conversion happens in [`convert`] only.
+
+pub mod convert;
+pub mod grasp;
+pub mod model;
+pub mod sim;

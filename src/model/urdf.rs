@@ -1,0 +1,622 @@
+//! URDF → reduced kinematic tree.
+
+use super::error::one_line;
+use super::hand::rpy_isometry;
+use super::inertia::{self, Inertial};
+use super::mesh;
+use super::{
+    Actuator, Body, CollisionShape, Geometry, HandDescription, HandModel, Joint, JointKind,
+    LinkFrame, ModelError, Pad,
+};
+use nalgebra::{DVector, Isometry3, Matrix3, Unit, Vector3};
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+
+pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
+    let path = desc.urdf.as_path();
+    let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    check_finite_attributes(&text, path)?;
+    let robot = urdf_rs::read_from_string(&text).map_err(|e| ModelError::UrdfSyntax {
+        path: path.to_path_buf(),
+        msg: one_line(&e.to_string()),
+    })?;
+    let mut warnings = Vec::new();
+    let tree = Tree::new(&robot, path)?;
+
+    // Per-link collision shapes and mass properties, in the link frame.
+    let mut link_shapes: HashMap<&str, Vec<(Isometry3<f64>, Geometry)>> = HashMap::new();
+    let mut link_inertial: HashMap<&str, Inertial> = HashMap::new();
+    let mut computed_inertial = Vec::new();
+    for link in &robot.links {
+        let el = format!("link '{}'", link.name);
+        let mut shapes = Vec::new();
+        for (ci, c) in link.collision.iter().enumerate() {
+            let origin = rpy_isometry(c.origin.xyz.0, c.origin.rpy.0);
+            let g = geometry(&c.geometry, path, &format!("{el} <collision> #{ci}"), true)?;
+            shapes.push((origin, g));
+        }
+        for (vi, v) in link.visual.iter().enumerate() {
+            if let urdf_rs::Geometry::Mesh { filename, .. } = &v.geometry {
+                if let Err(e) = resolve_mesh_path(filename, path) {
+                    warnings.push(format!(
+                        "{}: {el} <visual> #{vi}: {e} (visual geometry is not simulated)",
+                        path.display()
+                    ));
+                }
+            }
+        }
+        let i = &link.inertial;
+        let m = i.mass.value;
+        let t = &i.inertia;
+        let missing = m == 0.0 && [t.ixx, t.iyy, t.izz, t.ixy, t.ixz, t.iyz].iter().all(|v| *v == 0.0);
+        let inertial = if missing {
+            if !shapes.is_empty() {
+                computed_inertial.push(link.name.clone());
+            }
+            shapes.iter().fold(Inertial::zero(), |acc, (o, g)| {
+                acc.combined(&inertia::of_geometry(g, desc.density).transformed(o))
+            })
+        } else {
+            if !(m > 0.0) {
+                return Err(ModelError::invalid(
+                    path,
+                    format!("{el} <inertial> <mass>"),
+                    format!("expected a mass > 0 kg, got {m}"),
+                ));
+            }
+            let tensor = Matrix3::new(
+                t.ixx, t.ixy, t.ixz, t.ixy, t.iyy, t.iyz, t.ixz, t.iyz, t.izz,
+            );
+            let eig = tensor.symmetric_eigenvalues();
+            if eig.iter().any(|e| *e < -1e-12 * tensor.norm().max(1e-30)) {
+                return Err(ModelError::invalid(
+                    path,
+                    format!("{el} <inertial> <inertia>"),
+                    "expected a positive semi-definite inertia tensor",
+                ));
+            }
+            let frame = rpy_isometry(i.origin.xyz.0, i.origin.rpy.0);
+            Inertial {
+                mass: m,
+                com: Vector3::zeros(),
+                inertia: tensor,
+            }
+            .transformed(&frame)
+        };
+        link_shapes.insert(link.name.as_str(), shapes);
+        link_inertial.insert(link.name.as_str(), inertial);
+    }
+    if !computed_inertial.is_empty() {
+        warnings.push(format!(
+            "{}: {} link(s) have no <inertial>; mass and inertia computed from collision geometry at {} kg/m^3: {}",
+            path.display(),
+            computed_inertial.len(),
+            desc.density,
+            computed_inertial.join(", ")
+        ));
+    }
+
+    // Depth-first reduction: fixed joints merge the child link into the parent body.
+    let mut bodies: Vec<Body> = Vec::new();
+    let mut joints: Vec<Joint> = Vec::new();
+    let mut links: BTreeMap<String, LinkFrame> = BTreeMap::new();
+    let mut zero_effort = Vec::new();
+    let mut zero_velocity = Vec::new();
+    let mut no_limits = Vec::new();
+    bodies.push(Body {
+        name: tree.root.to_string(),
+        parent: None,
+        shapes: Vec::new(),
+        inertial: Inertial::zero(),
+    });
+    // Stack entries: (link, body it joins or None for a new body, offset, pending joint).
+    // A moving joint's body is created when its entry is popped, so bodies and joints are
+    // numbered in true depth-first order (each finger's joints contiguous).
+    let mut stack: Vec<(&str, Option<usize>, Isometry3<f64>, Option<Joint>)> =
+        vec![(tree.root, Some(0), Isometry3::identity(), None)];
+    while let Some((link, body, offset, pending)) = stack.pop() {
+        let body = match (body, pending) {
+            (Some(b), _) => b,
+            (None, Some(joint)) => {
+                let parent = joint.parent_body;
+                joints.push(joint);
+                bodies.push(Body {
+                    name: link.to_string(),
+                    parent: Some(parent),
+                    shapes: Vec::new(),
+                    inertial: Inertial::zero(),
+                });
+                bodies.len() - 1
+            }
+            (None, None) => unreachable!("a new body always has its joint"),
+        };
+        links.insert(link.to_string(), LinkFrame { body, offset });
+        for (o, g) in &link_shapes[link] {
+            bodies[body].shapes.push(CollisionShape {
+                link: link.to_string(),
+                origin: offset * o,
+                geometry: g.clone(),
+            });
+        }
+        let inert = link_inertial[link].transformed(&offset);
+        bodies[body].inertial = bodies[body].inertial.combined(&inert);
+        // Children in reverse file order on the stack so that they pop in file order.
+        for &ji in tree.children.get(link).map(|v| v.as_slice()).unwrap_or(&[]).iter().rev() {
+            let uj = &robot.joints[ji];
+            let el = format!("joint '{}'", uj.name);
+            let origin = offset * rpy_isometry(uj.origin.xyz.0, uj.origin.rpy.0);
+            let child = uj.child.link.as_str();
+            let kind = match uj.joint_type {
+                urdf_rs::JointType::Fixed => {
+                    stack.push((child, Some(body), origin, None));
+                    continue;
+                }
+                urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => JointKind::Revolute,
+                urdf_rs::JointType::Prismatic => JointKind::Prismatic,
+                ref other => {
+                    return Err(ModelError::invalid(
+                        path,
+                        el,
+                        format!("joint type {other:?} is not supported (expected revolute, continuous, prismatic or fixed)"),
+                    ));
+                }
+            };
+            let axis = Vector3::from(uj.axis.xyz.0);
+            let Some(axis) = Unit::try_new(axis, 1e-9) else {
+                return Err(ModelError::invalid(
+                    path,
+                    format!("{el} <axis>"),
+                    "expected a non-zero axis vector",
+                ));
+            };
+            let lim = &uj.limit;
+            let (lower, upper) = if uj.joint_type == urdf_rs::JointType::Continuous {
+                (f64::NEG_INFINITY, f64::INFINITY)
+            } else if !lim.lower.is_finite()
+                || !lim.upper.is_finite()
+                || (lim.lower == 0.0 && lim.upper == 0.0)
+            {
+                no_limits.push(uj.name.clone());
+                (desc.joint_defaults.lower, desc.joint_defaults.upper)
+            } else if lim.lower > lim.upper {
+                return Err(ModelError::invalid(
+                    path,
+                    format!("{el} <limit>"),
+                    format!(
+                        "expected lower <= upper, got lower={} > upper={}",
+                        lim.lower, lim.upper
+                    ),
+                ));
+            } else {
+                (lim.lower, lim.upper)
+            };
+            let effort = if lim.effort > 0.0 && lim.effort.is_finite() {
+                lim.effort
+            } else if lim.effort < 0.0 {
+                return Err(ModelError::invalid(
+                    path,
+                    format!("{el} <limit>"),
+                    format!("expected effort >= 0, got {}", lim.effort),
+                ));
+            } else {
+                zero_effort.push(uj.name.clone());
+                desc.joint_defaults.effort
+            };
+            let velocity = if lim.velocity > 0.0 && lim.velocity.is_finite() {
+                lim.velocity
+            } else {
+                zero_velocity.push(uj.name.clone());
+                desc.joint_defaults.velocity
+            };
+            if uj.mimic.is_some() {
+                warnings.push(format!(
+                    "{}: {el}: <mimic> is not supported; the joint is actuated independently",
+                    path.display()
+                ));
+            }
+            let joint = Joint {
+                name: uj.name.clone(),
+                kind,
+                parent_body: body,
+                origin,
+                axis,
+                lower,
+                upper,
+                effort,
+                velocity,
+            };
+            stack.push((child, None, Isometry3::identity(), Some(joint)));
+        }
+    }
+    let list = |v: &[String]| v.join(", ");
+    if !zero_effort.is_empty() {
+        warnings.push(format!(
+            "{}: {} joint(s) have effort=\"0\" or no limit; using joint_defaults.effort = {}: {}",
+            path.display(),
+            zero_effort.len(),
+            desc.joint_defaults.effort,
+            list(&zero_effort)
+        ));
+    }
+    if !zero_velocity.is_empty() {
+        warnings.push(format!(
+            "{}: {} joint(s) have velocity=\"0\" or no limit; using joint_defaults.velocity = {}: {}",
+            path.display(),
+            zero_velocity.len(),
+            desc.joint_defaults.velocity,
+            list(&zero_velocity)
+        ));
+    }
+    if !no_limits.is_empty() {
+        warnings.push(format!(
+            "{}: {} joint(s) have no position limits; using joint_defaults [{}, {}]: {}",
+            path.display(),
+            no_limits.len(),
+            desc.joint_defaults.lower,
+            desc.joint_defaults.upper,
+            list(&no_limits)
+        ));
+    }
+    for (i, b) in bodies.iter().enumerate().skip(1) {
+        if !(b.inertial.mass > 0.0) {
+            return Err(ModelError::invalid(
+                path,
+                format!("link '{}'", b.name),
+                "a moving link needs mass: give it an <inertial> or collision geometry",
+            ));
+        }
+        debug_assert_eq!(joints[i - 1].parent_body, b.parent.unwrap());
+    }
+
+    let hand_path = desc.source.as_path();
+    // Actuators.
+    for name in desc.actuator.joints.keys() {
+        if !joints.iter().any(|j| &j.name == name) {
+            return Err(ModelError::invalid(
+                hand_path,
+                format!("actuator.joints.{name}"),
+                format!("no actuated joint named '{name}' in {}", path.display()),
+            ));
+        }
+    }
+    let actuators = joints
+        .iter()
+        .map(|j| {
+            let o = desc.actuator.joints.get(&j.name).cloned().unwrap_or_default();
+            Actuator {
+                stiffness: o.stiffness.unwrap_or(desc.actuator.stiffness),
+                damping: o.damping.unwrap_or(desc.actuator.damping),
+                max_torque: o
+                    .max_torque
+                    .or(desc.actuator.max_torque)
+                    .unwrap_or(j.effort),
+            }
+        })
+        .collect();
+
+    // Pads.
+    let mut pads = Vec::new();
+    for (i, pd) in desc.pads.iter().enumerate() {
+        let el = format!("pads[{i}] ('{}')", pd.name);
+        let Some(lf) = links.get(&pd.link) else {
+            return Err(ModelError::invalid(
+                hand_path,
+                format!("{el}.link"),
+                format!("link '{}' is not in {}", pd.link, path.display()),
+            ));
+        };
+        let shape_indices: Vec<usize> = bodies[lf.body]
+            .shapes
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| s.link == pd.link)
+            .map(|(k, _)| k)
+            .collect();
+        if shape_indices.is_empty() {
+            return Err(ModelError::invalid(
+                hand_path,
+                format!("{el}.link"),
+                format!(
+                    "link '{}' has no collision geometry, so the pad could never touch anything",
+                    pd.link
+                ),
+            ));
+        }
+        pads.push(Pad {
+            name: pd.name.clone(),
+            link: pd.link.clone(),
+            body: lf.body,
+            pose_in_body: lf.offset * pd.origin.to_isometry(),
+            shape: pd.shape.clone(),
+            taxels: pd.taxels,
+            shape_indices,
+        });
+    }
+
+    // Poses.
+    let mut poses = BTreeMap::new();
+    for (pname, values) in &desc.poses {
+        let mut q = DVector::zeros(joints.len());
+        for (jname, v) in values {
+            let Some(k) = joints.iter().position(|j| &j.name == jname) else {
+                return Err(ModelError::invalid(
+                    hand_path,
+                    format!("poses.{pname}.{jname}"),
+                    format!("no actuated joint named '{jname}' in {}", path.display()),
+                ));
+            };
+            let j = &joints[k];
+            if *v < j.lower - 1e-9 || *v > j.upper + 1e-9 {
+                return Err(ModelError::invalid(
+                    hand_path,
+                    format!("poses.{pname}.{jname}"),
+                    format!("{v} is outside the joint limits [{}, {}]", j.lower, j.upper),
+                ));
+            }
+            q[k] = *v;
+        }
+        for (k, j) in joints.iter().enumerate() {
+            if !values.contains_key(&j.name) && (0.0 < j.lower || 0.0 > j.upper) {
+                q[k] = j.clamp(0.0);
+            }
+        }
+        poses.insert(pname.clone(), q);
+    }
+
+    Ok(HandModel {
+        name: robot.name.clone(),
+        urdf_path: path.to_path_buf(),
+        bodies,
+        joints,
+        actuators,
+        links,
+        pads,
+        poses,
+        warnings,
+    })
+}
+
+/// The link graph, validated: unique names, joints naming existing links, one parent per
+/// link, one root, no cycles.
+struct Tree<'a> {
+    root: &'a str,
+    children: HashMap<&'a str, Vec<usize>>,
+}
+
+impl<'a> Tree<'a> {
+    fn new(robot: &'a urdf_rs::Robot, path: &Path) -> Result<Self, ModelError> {
+        let mut names: HashMap<&str, usize> = HashMap::new();
+        for (i, l) in robot.links.iter().enumerate() {
+            if names.insert(l.name.as_str(), i).is_some() {
+                return Err(ModelError::invalid(
+                    path,
+                    format!("link '{}'", l.name),
+                    "duplicate link name",
+                ));
+            }
+        }
+        if robot.links.is_empty() {
+            return Err(ModelError::invalid(path, "<robot>", "expected at least one <link>"));
+        }
+        let mut parent_of: HashMap<&str, &str> = HashMap::new();
+        let mut children: HashMap<&str, Vec<usize>> = HashMap::new();
+        let mut joint_names = std::collections::HashSet::new();
+        for (ji, j) in robot.joints.iter().enumerate() {
+            let el = format!("joint '{}'", j.name);
+            if !joint_names.insert(j.name.as_str()) {
+                return Err(ModelError::invalid(path, el, "duplicate joint name"));
+            }
+            for (role, l) in [("parent", &j.parent.link), ("child", &j.child.link)] {
+                if !names.contains_key(l.as_str()) {
+                    return Err(ModelError::invalid(
+                        path,
+                        format!("{el} <{role}>"),
+                        format!("link '{l}' does not exist"),
+                    ));
+                }
+            }
+            if j.parent.link == j.child.link {
+                return Err(ModelError::invalid(
+                    path,
+                    el,
+                    format!("link '{}' is its own parent (a cycle)", j.child.link),
+                ));
+            }
+            if let Some(prev) = parent_of.insert(j.child.link.as_str(), j.parent.link.as_str()) {
+                return Err(ModelError::invalid(
+                    path,
+                    el,
+                    format!(
+                        "link '{}' already has parent '{prev}': a link has one parent (a kinematic loop?)",
+                        j.child.link
+                    ),
+                ));
+            }
+            children.entry(j.parent.link.as_str()).or_default().push(ji);
+        }
+        let roots: Vec<&str> = robot
+            .links
+            .iter()
+            .map(|l| l.name.as_str())
+            .filter(|n| !parent_of.contains_key(n))
+            .collect();
+        match roots.len() {
+            0 => {
+                return Err(ModelError::invalid(
+                    path,
+                    "<robot>",
+                    "no root link: the joints form a cycle",
+                ));
+            }
+            1 => {}
+            _ => {
+                return Err(ModelError::invalid(
+                    path,
+                    "<robot>",
+                    format!(
+                        "expected one root link, found {}: {}",
+                        roots.len(),
+                        roots.join(", ")
+                    ),
+                ));
+            }
+        }
+        // Every link must be reachable from the root, or it sits on a cycle.
+        let mut seen = std::collections::HashSet::new();
+        let mut stack = vec![roots[0]];
+        while let Some(l) = stack.pop() {
+            seen.insert(l);
+            for &ji in children.get(l).map(|v| v.as_slice()).unwrap_or(&[]) {
+                stack.push(robot.joints[ji].child.link.as_str());
+            }
+        }
+        if let Some(l) = robot.links.iter().find(|l| !seen.contains(l.name.as_str())) {
+            return Err(ModelError::invalid(
+                path,
+                format!("link '{}'", l.name),
+                "is on a cycle of joints (unreachable from the root)",
+            ));
+        }
+        Ok(Tree {
+            root: roots[0],
+            children,
+        })
+    }
+}
+
+fn geometry(
+    g: &urdf_rs::Geometry,
+    urdf: &Path,
+    el: &str,
+    _collision: bool,
+) -> Result<Geometry, ModelError> {
+    let pos = |v: f64, what: &str| {
+        if v > 0.0 && v.is_finite() {
+            Ok(v)
+        } else {
+            Err(ModelError::invalid(
+                urdf,
+                el,
+                format!("expected {what} > 0, got {v}"),
+            ))
+        }
+    };
+    Ok(match g {
+        urdf_rs::Geometry::Box { size } => Geometry::Box {
+            half_extents: Vector3::new(
+                pos(size.0[0], "box size x")?,
+                pos(size.0[1], "box size y")?,
+                pos(size.0[2], "box size z")?,
+            ) * 0.5,
+        },
+        urdf_rs::Geometry::Sphere { radius } => Geometry::Sphere {
+            radius: pos(*radius, "sphere radius")?,
+        },
+        urdf_rs::Geometry::Cylinder { radius, length } => Geometry::Cylinder {
+            radius: pos(*radius, "cylinder radius")?,
+            half_length: pos(*length, "cylinder length")? * 0.5,
+        },
+        urdf_rs::Geometry::Capsule { radius, length } => Geometry::Capsule {
+            radius: pos(*radius, "capsule radius")?,
+            half_length: pos(*length, "capsule length")? * 0.5,
+        },
+        urdf_rs::Geometry::Mesh { filename, scale } => {
+            let file = resolve_mesh_path(filename, urdf)
+                .map_err(|e| ModelError::invalid(urdf, el, e))?;
+            let s = scale.as_ref().map(|s| s.0).unwrap_or([1.0; 3]);
+            for v in s {
+                pos(v, "mesh scale")?;
+            }
+            let pts = mesh::read_stl_points(&file, Vector3::from(s))
+                .map_err(|e| ModelError::invalid(urdf, el, format!("{}: {e}", file.display())))?;
+            let (vertices, triangles) = mesh::convex_hull(&pts)
+                .map_err(|e| ModelError::invalid(urdf, el, format!("{}: {e}", file.display())))?;
+            Geometry::ConvexMesh {
+                vertices,
+                triangles,
+                source: file,
+            }
+        }
+    })
+}
+
+/// Resolves a URDF mesh reference: `package://NAME/rest` against the URDF's package folder
+/// (an ancestor folder called NAME, else the URDF's own folder), `file://` paths as they
+/// are, and relative paths against the URDF's folder.
+pub(crate) fn resolve_mesh_path(filename: &str, urdf: &Path) -> Result<PathBuf, String> {
+    let dir = urdf.parent().unwrap_or(Path::new("."));
+    let candidates: Vec<PathBuf> = if let Some(rest) = filename.strip_prefix("package://") {
+        let (pkg, rel) = rest.split_once('/').unwrap_or((rest, ""));
+        let mut c = Vec::new();
+        for anc in dir.ancestors() {
+            if anc.file_name().and_then(|n| n.to_str()) == Some(pkg) {
+                c.push(anc.join(rel));
+            }
+        }
+        c.push(dir.join(rel));
+        if let Some(parent) = dir.parent() {
+            c.push(parent.join(rel));
+        }
+        c
+    } else if let Some(abs) = filename.strip_prefix("file://") {
+        vec![PathBuf::from(abs)]
+    } else {
+        vec![dir.join(filename)]
+    };
+    candidates
+        .iter()
+        .find(|p| p.is_file())
+        .cloned()
+        .ok_or_else(|| format!("mesh '{filename}' not found (looked at {})", candidates[0].display()))
+}
+
+/// Rejects NaN and infinite numbers in any attribute, naming the line and element. (The
+/// URDF parser would accept them silently.)
+fn check_finite_attributes(text: &str, path: &Path) -> Result<(), ModelError> {
+    let bytes = text.as_bytes();
+    let mut i = 0;
+    while let Some(off) = text[i..].find('<') {
+        let start = i + off;
+        let Some(end_off) = text[start..].find('>') else {
+            break;
+        };
+        let end = start + end_off;
+        let tag = &text[start + 1..end];
+        i = end + 1;
+        if tag.starts_with('!') || tag.starts_with('?') || tag.starts_with('/') {
+            if tag.starts_with("!--") {
+                if let Some(c) = text[start..].find("-->") {
+                    i = start + c + 3;
+                }
+            }
+            continue;
+        }
+        let name = tag.split_whitespace().next().unwrap_or("");
+        let mut rest = &tag[name.len()..];
+        while let Some(eq) = rest.find('=') {
+            let attr = rest[..eq].trim();
+            let after = rest[eq + 1..].trim_start();
+            let Some(q) = after.chars().next().filter(|c| *c == '"' || *c == '\'') else {
+                break;
+            };
+            let Some(close) = after[1..].find(q) else { break };
+            let value = &after[1..1 + close];
+            if value
+                .split_whitespace()
+                .any(|t| t.parse::<f64>().map(|v| !v.is_finite()).unwrap_or(false))
+            {
+                let line = bytes[..start].iter().filter(|b| **b == b'\n').count() + 1;
+                return Err(ModelError::invalid(
+                    path,
+                    format!("line {line}: <{name} {attr}=\"{value}\">"),
+                    "expected finite numbers (NaN and Inf are not allowed)",
+                ));
+            }
+            rest = &after[1 + close + 1..];
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,184 @@
+use super::SimError;
+use nalgebra::{Isometry3, Point3, Vector3};
+use rapier3d::prelude::ColliderBuilder;
+
+/// The shape of a simulated object, in its body frame (cylinders and capsules along z).
+#[derive(Clone, Debug, PartialEq)]
+pub enum ObjectShape {
+    /// Box with half extents, m.
+    Box {
+        /// Half extents, m.
+        half_extents: Vector3<f64>,
+    },
+    /// Sphere.
+    Sphere {
+        /// Radius, m.
+        radius: f64,
+    },
+    /// Cylinder along z.
+    Cylinder {
+        /// Radius, m.
+        radius: f64,
+        /// Half height, m.
+        half_height: f64,
+    },
+    /// Capsule along z.
+    Capsule {
+        /// Radius, m.
+        radius: f64,
+        /// Half height of the cylindrical part, m.
+        half_height: f64,
+    },
+    /// Convex hull of points (e.g. an STL mesh).
+    ConvexMesh {
+        /// Points, m.
+        points: Vec<Point3<f64>>,
+    },
+}
+
+impl ObjectShape {
+    /// Volume, m³.
+    pub fn volume(&self) -> f64 {
+        use crate::model::Geometry;
+        match self {
+            ObjectShape::Box { half_extents } => Geometry::Box {
+                half_extents: *half_extents,
+            }
+            .volume(),
+            ObjectShape::Sphere { radius } => Geometry::Sphere { radius: *radius }.volume(),
+            ObjectShape::Cylinder {
+                radius,
+                half_height,
+            } => Geometry::Cylinder {
+                radius: *radius,
+                half_length: *half_height,
+            }
+            .volume(),
+            ObjectShape::Capsule {
+                radius,
+                half_height,
+            } => Geometry::Capsule {
+                radius: *radius,
+                half_length: *half_height,
+            }
+            .volume(),
+            ObjectShape::ConvexMesh { points } => {
+                let pts: Vec<_> = points
+                    .iter()
+                    .map(|p| parry3d::math::Vector::new(p.x as f32, p.y as f32, p.z as f32))
+                    .collect();
+                match parry3d::shape::ConvexPolyhedron::from_convex_hull(&pts) {
+                    Some(c) => {
+                        use parry3d::shape::Shape;
+                        c.mass_properties(1.0).mass() as f64
+                    }
+                    None => 0.0,
+                }
+            }
+        }
+    }
+
+    pub(crate) fn collider(&self) -> (ColliderBuilder, Isometry3<f64>) {
+        match self {
+            ObjectShape::Box { half_extents: h } => (
+                ColliderBuilder::cuboid(h.x as f32, h.y as f32, h.z as f32),
+                Isometry3::identity(),
+            ),
+            ObjectShape::Sphere { radius } => {
+                (ColliderBuilder::ball(*radius as f32), Isometry3::identity())
+            }
+            ObjectShape::Cylinder {
+                radius,
+                half_height,
+            } => (
+                ColliderBuilder::cylinder(*half_height as f32, *radius as f32),
+                Isometry3::rotation(Vector3::x() * std::f64::consts::FRAC_PI_2),
+            ),
+            ObjectShape::Capsule {
+                radius,
+                half_height,
+            } => (
+                ColliderBuilder::capsule_z(*half_height as f32, *radius as f32),
+                Isometry3::identity(),
+            ),
+            ObjectShape::ConvexMesh { points } => {
+                let pts: Vec<_> = points.iter().map(crate::convert::point_to_glam).collect();
+                (
+                    ColliderBuilder::convex_hull(&pts).expect("validated"),
+                    Isometry3::identity(),
+                )
+            }
+        }
+    }
+}
+
+/// An object to put in the world.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ObjectSpec {
+    /// Shape.
+    pub shape: ObjectShape,
+    /// Mass, kg (uniform density).
+    pub mass: f64,
+    /// Friction coefficient (default 0.8).
+    pub friction: f64,
+    /// Restitution (default 0).
+    pub restitution: f64,
+    /// Initial pose in the world.
+    pub pose: Isometry3<f64>,
+}
+
+impl ObjectSpec {
+    /// A box of the given full size (m) and mass (kg), friction 0.8, at the origin.
+    pub fn cube(size: f64, mass: f64) -> Self {
+        ObjectSpec {
+            shape: ObjectShape::Box {
+                half_extents: Vector3::repeat(size / 2.0),
+            },
+            mass,
+            friction: 0.8,
+            restitution: 0.0,
+            pose: Isometry3::identity(),
+        }
+    }
+
+    /// Checks every value.
+    pub fn validate(&self) -> Result<(), SimError> {
+        let bad = |msg: String| Err(SimError::Config { field: "object", msg });
+        if !(self.mass.is_finite() && self.mass > 0.0) {
+            return bad(format!("mass must be finite and > 0 kg, got {}", self.mass));
+        }
+        if !(self.friction.is_finite() && self.friction >= 0.0) {
+            return bad(format!("friction must be finite and >= 0, got {}", self.friction));
+        }
+        if !(self.restitution.is_finite() && (0.0..=1.0).contains(&self.restitution)) {
+            return bad(format!("restitution must be in [0, 1], got {}", self.restitution));
+        }
+        if !self.pose.translation.vector.iter().all(|v| v.is_finite())
+            || !self.pose.rotation.coords.iter().all(|v| v.is_finite())
+        {
+            return Err(SimError::NonFinite {
+                what: "object pose",
+            });
+        }
+        let dims_ok = match &self.shape {
+            ObjectShape::Box { half_extents } => half_extents.iter().all(|v| v.is_finite() && *v > 0.0),
+            ObjectShape::Sphere { radius } => radius.is_finite() && *radius > 0.0,
+            ObjectShape::Cylinder {
+                radius,
+                half_height,
+            }
+            | ObjectShape::Capsule {
+                radius,
+                half_height,
+            } => radius.is_finite() && *radius > 0.0 && half_height.is_finite() && *half_height > 0.0,
+            ObjectShape::ConvexMesh { points } => {
+                points.iter().all(|p| p.coords.iter().all(|v| v.is_finite()))
+                    && crate::model::hull_volume_ok(points)
+            }
+        };
+        if !dims_ok {
+            return bad("shape dimensions must be finite and > 0 (mesh: a non-degenerate volume)".into());
+        }
+        Ok(())
+    }
+}
