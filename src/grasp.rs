@@ -127,3 +127,40 @@ impl HoldTest {
         })
     }
 }
+
+/// Joint targets that push each listed pad `depth` metres further along its outward normal
+/// (into the object), from the contact configuration `q`: per pad, the damped least-squares
+/// solution `Δq = J_cᵀ (J_c J_cᵀ + λ² I)⁻¹ (depth · n)` at the pad centre, summed over pads
+/// (pads on different fingers touch disjoint joints). The result is clamped to the limits.
+///
+/// With position servos, commanding a target beyond contact is how a squeeze is made: the
+/// servo's stiffness times the remaining joint error becomes the grip force.
+pub fn squeeze_targets(
+    hand: &HandModel,
+    q: &DVector<f64>,
+    pads: &[usize],
+    depth: f64,
+) -> DVector<f64> {
+    use nalgebra::{Matrix3, Matrix3xX, Point3, Vector3};
+    let kin = crate::model::Kinematics::new(hand);
+    let poses = kin.poses(q.as_slice());
+    let mut dq = DVector::zeros(q.len());
+    let mut j = Matrix3xX::zeros(q.len());
+    for &pi in pads {
+        let pad = &hand.pads[pi];
+        let pose = poses.bodies[pad.body] * pad.pose_in_body;
+        let n = pose.rotation * Vector3::z();
+        let p = Point3::from(pose.translation.vector);
+        kin.point_jacobian(&poses, pad.body, &p, &mut j);
+        let lambda2 = 1e-4;
+        let a = &j * j.transpose() + Matrix3::identity() * lambda2;
+        if let Some(inv) = a.try_inverse() {
+            dq += j.transpose() * (inv * (n * depth));
+        }
+    }
+    let mut out = q + dq;
+    for (k, jn) in hand.joints.iter().enumerate() {
+        out[k] = jn.clamp(out[k]);
+    }
+    out
+}
