@@ -15,7 +15,10 @@ fn main() {
     });
     // Palm facing down, 15.5 cm above the table; the cube sits on the table between the fingers.
     let placement = HandPlacement {
-        pose: Isometry3::new(Vector3::new(0.0, 0.0, 0.155), Vector3::new(std::f64::consts::PI, 0.0, 0.0)),
+        pose: Isometry3::new(
+            Vector3::new(0.0, 0.0, 0.155),
+            Vector3::new(std::f64::consts::PI, 0.0, 0.0),
+        ),
         ..Default::default()
     };
     let mut cube = ObjectSpec::cube(0.05, 0.1);
@@ -34,5 +37,10 @@ fn main() {
         r.max_limit_violation,
         r.diverged
     );
-    println!("{} steps in {:.2} s: {:.0} steps/s", r.steps, r.wall_time, r.steps as f64 / r.wall_time);
+    println!(
+        "{} steps in {:.2} s: {:.0} steps/s",
+        r.steps,
+        r.wall_time,
+        r.steps as f64 / r.wall_time
+    );
 }

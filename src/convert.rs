@@ -46,7 +46,10 @@ pub fn rot_from_glam(q: Rotation) -> UnitQuaternion<f64> {
 /// nalgebra `f64` isometry → glam `f32` pose.
 #[inline]
 pub fn iso_to_glam(iso: &Isometry3<f64>) -> Pose {
-    Pose::from_parts(vec_to_glam(&iso.translation.vector), rot_to_glam(&iso.rotation))
+    Pose::from_parts(
+        vec_to_glam(&iso.translation.vector),
+        rot_to_glam(&iso.rotation),
+    )
 }
 
 /// glam `f32` pose → nalgebra `f64` isometry.

@@ -77,16 +77,17 @@ impl HoldTest {
         let mut diverged = false;
         let mut max_violation: f64 = 0.0;
         let start = std::time::Instant::now();
-        let mut run = |world: &mut World, n: u64, mut each: Box<dyn FnMut(&mut World, u64) + '_>| {
-            for i in 0..n {
-                each(world, i);
-                if world.step() == StepStatus::Diverged {
-                    diverged = true;
-                    return;
+        let mut run =
+            |world: &mut World, n: u64, mut each: Box<dyn FnMut(&mut World, u64) + '_>| {
+                for i in 0..n {
+                    each(world, i);
+                    if world.step() == StepStatus::Diverged {
+                        diverged = true;
+                        return;
+                    }
+                    max_violation = max_violation.max(world.max_limit_violation());
                 }
-                max_violation = max_violation.max(world.max_limit_violation());
-            }
-        };
+            };
         let n_close = steps(self.close_time).max(1);
         let mut target = open.clone();
         run(
@@ -95,7 +96,8 @@ impl HoldTest {
             Box::new(|w: &mut World, i| {
                 let s = ((i + 1) as f64 / n_close as f64).min(1.0);
                 target.copy_from(&(&open * (1.0 - s) + grasp * s));
-                w.set_joint_targets(target.as_slice()).expect("finite targets");
+                w.set_joint_targets(target.as_slice())
+                    .expect("finite targets");
             }),
         );
         run(&mut world, steps(self.squeeze_time), Box::new(|_, _| {}));

@@ -9,8 +9,16 @@ use tactile_grasp::sim::{HandPlacement, ObjectShape, ObjectSpec, WorldConfig};
 fn check(name: &str, r: &HoldReport) {
     eprintln!("{name}: {r:?}");
     assert!(!r.diverged, "{name}: world diverged");
-    assert!(r.max_drop <= 2e-3, "{name}: object dropped {:.3} mm after settling", r.max_drop * 1e3);
-    assert!(r.max_limit_violation <= 0.02, "{name}: joint beyond its limit by {:.4} rad", r.max_limit_violation);
+    assert!(
+        r.max_drop <= 2e-3,
+        "{name}: object dropped {:.3} mm after settling",
+        r.max_drop * 1e3
+    );
+    assert!(
+        r.max_limit_violation <= 0.02,
+        "{name}: joint beyond its limit by {:.4} rad",
+        r.max_limit_violation
+    );
 }
 
 #[test]
@@ -23,11 +31,20 @@ fn four_finger_hand_holds_a_5cm_100g_cube_for_5s() {
     let mut cube = ObjectSpec::cube(0.05, 0.1);
     cube.pose = Isometry3::translation(0.0, 0.0, 0.025);
     let r = HoldTest::default()
-        .run(&WorldConfig::default(), &hand, &placement, &cube, &hand.poses["pinch_cube50"])
+        .run(
+            &WorldConfig::default(),
+            &hand,
+            &placement,
+            &cube,
+            &hand.poses["pinch_cube50"],
+        )
         .unwrap();
     check("four_finger", &r);
     // The hand carries the cube's weight: |sum of hand forces| = m g within 2%.
-    assert!((r.final_hand_force - 0.1 * 9.81).abs() <= 0.02 * 0.981, "{r:?}");
+    assert!(
+        (r.final_hand_force - 0.1 * 9.81).abs() <= 0.02 * 0.981,
+        "{r:?}"
+    );
 }
 
 #[test]
@@ -45,10 +62,19 @@ fn three_finger_hand_holds_a_6cm_sphere_for_5s() {
         pose: Isometry3::translation(0.0, 0.0, 0.03),
     };
     let r = HoldTest::default()
-        .run(&WorldConfig::default(), &hand, &placement, &ball, &hand.poses["pinch_sphere60"])
+        .run(
+            &WorldConfig::default(),
+            &hand,
+            &placement,
+            &ball,
+            &hand.poses["pinch_sphere60"],
+        )
         .unwrap();
     check("three_finger", &r);
-    assert!((r.final_hand_force - 0.08 * 9.81).abs() <= 0.02 * 0.08 * 9.81, "{r:?}");
+    assert!(
+        (r.final_hand_force - 0.08 * 9.81).abs() <= 0.02 * 0.08 * 9.81,
+        "{r:?}"
+    );
 }
 
 #[test]
@@ -76,9 +102,15 @@ fn allegro_hand_holds_a_6cm_sphere_in_a_three_finger_pinch_for_5s() {
         restitution: 0.0,
         pose: Isometry3::translation(palm.x + c_world_rel.x, palm.y + c_world_rel.y, r_obj),
     };
-    let r = HoldTest { close_time: 0.6, ..Default::default() }
-        .run(&WorldConfig::default(), &hand, &placement, &ball, &grasp)
-        .unwrap();
+    let r = HoldTest {
+        close_time: 0.6,
+        ..Default::default()
+    }
+    .run(&WorldConfig::default(), &hand, &placement, &ball, &grasp)
+    .unwrap();
     check("allegro", &r);
-    assert!((r.final_hand_force - 0.05 * 9.81).abs() <= 0.02 * 0.05 * 9.81, "{r:?}");
+    assert!(
+        (r.final_hand_force - 0.05 * 9.81).abs() <= 0.02 * 0.05 * 9.81,
+        "{r:?}"
+    );
 }

@@ -237,10 +237,7 @@ impl HandDescription {
     /// Parses `text` as if it were the file at `path`.
     pub fn parse(text: &str, path: &Path) -> Result<Self, ModelError> {
         let mut desc: HandDescription = toml::from_str(text).map_err(|e| {
-            let (line, col) = e
-                .span()
-                .map(|s| line_col(text, s.start))
-                .unwrap_or((1, 1));
+            let (line, col) = e.span().map(|s| line_col(text, s.start)).unwrap_or((1, 1));
             ModelError::Toml {
                 path: path.to_path_buf(),
                 line,
@@ -336,7 +333,13 @@ impl HandDescription {
                     positive(size[1], &format!("{el}.shape.size[1]"))?;
                 }
             }
-            if !pad.origin.xyz.iter().chain(&pad.origin.rpy).all(|v| v.is_finite()) {
+            if !pad
+                .origin
+                .xyz
+                .iter()
+                .chain(&pad.origin.rpy)
+                .all(|v| v.is_finite())
+            {
                 return Err(ModelError::invalid(
                     p,
                     format!("{el}.origin"),

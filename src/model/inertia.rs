@@ -119,7 +119,8 @@ fn polyhedron(vertices: &[Point3<f64>], triangles: &[[u32; 3]], density: f64) ->
     if vertices.is_empty() {
         return Inertial::zero();
     }
-    let origin = vertices.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / vertices.len() as f64;
+    let origin =
+        vertices.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / vertices.len() as f64;
     // Covariance of the canonical tetrahedron (0, e1, e2, e3), per unit of det.
     let canon = Matrix3::new(2.0, 1.0, 1.0, 1.0, 2.0, 1.0, 1.0, 1.0, 2.0) / 120.0;
     let mut vol = 0.0;

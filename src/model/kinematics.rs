@@ -70,7 +70,8 @@ impl Kinematics {
     /// If `q.len()` differs from the number of joints.
     pub fn forward(&self, q: &[f64], out: &mut LinkPoses) {
         assert_eq!(q.len(), self.joints.len(), "joint vector length");
-        out.bodies.resize(self.joints.len() + 1, Isometry3::identity());
+        out.bodies
+            .resize(self.joints.len() + 1, Isometry3::identity());
         out.bodies[0] = Isometry3::identity();
         for (j, kj) in self.joints.iter().enumerate() {
             let motion = match kj.kind {

@@ -35,9 +35,7 @@ pub fn convex_hull(points: &[Point3<f64>]) -> Result<(Vec<Point3<f64>>, Vec<[u32
             points.len()
         ));
     }
-    let extent = points
-        .iter()
-        .fold(0.0f64, |a, p| a.max(p.coords.amax()));
+    let extent = points.iter().fold(0.0f64, |a, p| a.max(p.coords.amax()));
     let pts: Vec<_> = points
         .iter()
         .map(|p| parry3d::math::Vector::new(p.x as f32, p.y as f32, p.z as f32))

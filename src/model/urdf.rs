@@ -51,7 +51,10 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
         let i = &link.inertial;
         let m = i.mass.value;
         let t = &i.inertia;
-        let missing = m == 0.0 && [t.ixx, t.iyy, t.izz, t.ixy, t.ixz, t.iyz].iter().all(|v| *v == 0.0);
+        let missing = m == 0.0
+            && [t.ixx, t.iyy, t.izz, t.ixy, t.ixz, t.iyz]
+                .iter()
+                .all(|v| *v == 0.0);
         let inertial = if missing {
             if !shapes.is_empty() {
                 computed_inertial.push(link.name.clone());
@@ -144,7 +147,14 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
         let inert = link_inertial[link].transformed(&offset);
         bodies[body].inertial = bodies[body].inertial.combined(&inert);
         // Children in reverse file order on the stack so that they pop in file order.
-        for &ji in tree.children.get(link).map(|v| v.as_slice()).unwrap_or(&[]).iter().rev() {
+        for &ji in tree
+            .children
+            .get(link)
+            .map(|v| v.as_slice())
+            .unwrap_or(&[])
+            .iter()
+            .rev()
+        {
             let uj = &robot.joints[ji];
             let el = format!("joint '{}'", uj.name);
             let origin = offset * rpy_isometry(uj.origin.xyz.0, uj.origin.rpy.0);
@@ -154,13 +164,17 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
                     stack.push((child, Some(body), origin, None));
                     continue;
                 }
-                urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => JointKind::Revolute,
+                urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
+                    JointKind::Revolute
+                }
                 urdf_rs::JointType::Prismatic => JointKind::Prismatic,
                 ref other => {
                     return Err(ModelError::invalid(
                         path,
                         el,
-                        format!("joint type {other:?} is not supported (expected revolute, continuous, prismatic or fixed)"),
+                        format!(
+                            "joint type {other:?} is not supported (expected revolute, continuous, prismatic or fixed)"
+                        ),
                     ));
                 }
             };
@@ -285,7 +299,12 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
     let actuators = joints
         .iter()
         .map(|j| {
-            let o = desc.actuator.joints.get(&j.name).cloned().unwrap_or_default();
+            let o = desc
+                .actuator
+                .joints
+                .get(&j.name)
+                .cloned()
+                .unwrap_or_default();
             Actuator {
                 stiffness: o.stiffness.unwrap_or(desc.actuator.stiffness),
                 damping: o.damping.unwrap_or(desc.actuator.damping),
@@ -399,7 +418,11 @@ impl<'a> Tree<'a> {
             }
         }
         if robot.links.is_empty() {
-            return Err(ModelError::invalid(path, "<robot>", "expected at least one <link>"));
+            return Err(ModelError::invalid(
+                path,
+                "<robot>",
+                "expected at least one <link>",
+            ));
         }
         let mut parent_of: HashMap<&str, &str> = HashMap::new();
         let mut children: HashMap<&str, Vec<usize>> = HashMap::new();
@@ -524,8 +547,8 @@ fn geometry(
             half_length: pos(*length, "capsule length")? * 0.5,
         },
         urdf_rs::Geometry::Mesh { filename, scale } => {
-            let file = resolve_mesh_path(filename, urdf)
-                .map_err(|e| ModelError::invalid(urdf, el, e))?;
+            let file =
+                resolve_mesh_path(filename, urdf).map_err(|e| ModelError::invalid(urdf, el, e))?;
             let s = scale.as_ref().map(|s| s.0).unwrap_or([1.0; 3]);
             for v in s {
                 pos(v, "mesh scale")?;
@@ -570,7 +593,12 @@ pub(crate) fn resolve_mesh_path(filename: &str, urdf: &Path) -> Result<PathBuf, 
         .iter()
         .find(|p| p.is_file())
         .cloned()
-        .ok_or_else(|| format!("mesh '{filename}' not found (looked at {})", candidates[0].display()))
+        .ok_or_else(|| {
+            format!(
+                "mesh '{filename}' not found (looked at {})",
+                candidates[0].display()
+            )
+        })
 }
 
 /// Rejects NaN and infinite numbers in any attribute, naming the line and element. (The
@@ -602,7 +630,9 @@ fn check_finite_attributes(text: &str, path: &Path) -> Result<(), ModelError> {
             let Some(q) = after.chars().next().filter(|c| *c == '"' || *c == '\'') else {
                 break;
             };
-            let Some(close) = after[1..].find(q) else { break };
+            let Some(close) = after[1..].find(q) else {
+                break;
+            };
             let value = &after[1..1 + close];
             if value
                 .split_whitespace()

@@ -135,7 +135,11 @@ impl World {
         for (oi, &(obh, och)) in self.objects.iter().enumerate() {
             for pair in pw.narrow_phase.contact_pairs_with(och) {
                 let object_is_1 = pair.collider1 == och;
-                let other_c = if object_is_1 { pair.collider2 } else { pair.collider1 };
+                let other_c = if object_is_1 {
+                    pair.collider2
+                } else {
+                    pair.collider1
+                };
                 let other = if let Some(hc) = self.hand_colliders.get(&other_c) {
                     Other::Hand {
                         body: hc.body,
@@ -158,7 +162,8 @@ impl World {
                         let Some(pt) = m.points.get(id) else { continue };
                         let d = &pt.data;
                         // Force on body 1.
-                        let f1 = dir1 * d.impulse + t1 * d.tangent_impulse.x + t2 * d.tangent_impulse.y;
+                        let f1 =
+                            dir1 * d.impulse + t1 * d.tangent_impulse.x + t2 * d.tangent_impulse.y;
                         let (f_obj, n_obj) = if object_is_1 { (f1, -n) } else { (-f1, n) };
                         let (p1, p2) = m.data.solver_contact_world_points(sc, &pw.bodies);
                         let p = (p1 + p2) * 0.5;
@@ -183,8 +188,14 @@ impl World {
         }
         // Aggregate per (body, object).
         for (oi, c) in &out.points {
-            let Other::Hand { body, .. } = c.other else { continue };
-            let idx = match out.links.iter().position(|l| l.body == body && l.object == *oi) {
+            let Other::Hand { body, .. } = c.other else {
+                continue;
+            };
+            let idx = match out
+                .links
+                .iter()
+                .position(|l| l.body == body && l.object == *oi)
+            {
                 Some(i) => i,
                 None => {
                     out.links.push(LinkContact {

@@ -242,7 +242,9 @@ fn shape_collider(g: &Geometry) -> (ColliderBuilder, Isometry3<f64>) {
             ColliderBuilder::cuboid(h.x as f32, h.y as f32, h.z as f32),
             Isometry3::identity(),
         ),
-        Geometry::Sphere { radius } => (ColliderBuilder::ball(*radius as f32), Isometry3::identity()),
+        Geometry::Sphere { radius } => {
+            (ColliderBuilder::ball(*radius as f32), Isometry3::identity())
+        }
         Geometry::Cylinder {
             radius,
             half_length,
@@ -301,7 +303,14 @@ impl World {
                 got: q0.len(),
             });
         }
-        if !q0.iter().all(|v| v.is_finite()) || !placement.pose.translation.vector.iter().all(|v| v.is_finite()) {
+        if !q0.iter().all(|v| v.is_finite())
+            || !placement
+                .pose
+                .translation
+                .vector
+                .iter()
+                .all(|v| v.is_finite())
+        {
             return Err(SimError::NonFinite {
                 what: "hand placement",
             });
@@ -341,7 +350,13 @@ impl World {
                     .collision_groups(hand_groups)
                     .build();
                 let ch = pw.insert_collider(c, Some(h));
-                hand_colliders.insert(ch, HandCollider { body: bi, shape: si });
+                hand_colliders.insert(
+                    ch,
+                    HandCollider {
+                        body: bi,
+                        shape: si,
+                    },
+                );
             }
             bodies.push(h);
         }
@@ -352,8 +367,14 @@ impl World {
             let frame1 = iso_to_glam(&(mj.origin * Isometry3::from_parts(Default::default(), a)));
             let frame2 = iso_to_glam(&Isometry3::from_parts(Default::default(), a));
             let (mut data, axis): (GenericJoint, JointAxis) = match mj.kind {
-                JointKind::Revolute => (RevoluteJointBuilder::new(Vector::X).build().into(), JointAxis::AngX),
-                JointKind::Prismatic => (PrismaticJointBuilder::new(Vector::X).build().into(), JointAxis::LinX),
+                JointKind::Revolute => (
+                    RevoluteJointBuilder::new(Vector::X).build().into(),
+                    JointAxis::AngX,
+                ),
+                JointKind::Prismatic => (
+                    PrismaticJointBuilder::new(Vector::X).build().into(),
+                    JointAxis::LinX,
+                ),
             };
             data.set_local_frame1(frame1);
             data.set_local_frame2(frame2);
@@ -415,7 +436,11 @@ impl World {
             let c = ColliderBuilder::cuboid(5.0, 5.0, 0.05)
                 .translation(Vector::new(0.0, 0.0, g.height as f32 - 0.05))
                 .friction(g.friction as f32)
-                .collision_groups(InteractionGroups::new(GROUND, Group::ALL, InteractionTestMode::And))
+                .collision_groups(InteractionGroups::new(
+                    GROUND,
+                    Group::ALL,
+                    InteractionTestMode::And,
+                ))
                 .build();
             pw.insert_collider(c, None)
         });
@@ -463,7 +488,11 @@ impl World {
             .friction(spec.friction as f32)
             .friction_combine_rule(CoefficientCombineRule::Min)
             .restitution(spec.restitution as f32)
-            .collision_groups(InteractionGroups::new(OBJECT, Group::ALL, InteractionTestMode::And))
+            .collision_groups(InteractionGroups::new(
+                OBJECT,
+                Group::ALL,
+                InteractionTestMode::And,
+            ))
             .build();
         let ch = self.pw.insert_collider(c, Some(h));
         self.objects.push((h, ch));
@@ -499,7 +528,9 @@ impl World {
             let rb = &self.pw.bodies[h];
             rb.translation().is_finite() && rb.linvel().is_finite()
         };
-        if self.objects.iter().all(|(h, _)| finite(*h)) && self.hand.bodies.iter().all(|h| finite(*h)) {
+        if self.objects.iter().all(|(h, _)| finite(*h))
+            && self.hand.bodies.iter().all(|h| finite(*h))
+        {
             StepStatus::Ok
         } else {
             StepStatus::Diverged
@@ -566,7 +597,10 @@ impl World {
         damping: f64,
         max_torque: f64,
     ) -> Result<(), SimError> {
-        if ![stiffness, damping, max_torque].iter().all(|v| v.is_finite() && *v >= 0.0) {
+        if ![stiffness, damping, max_torque]
+            .iter()
+            .all(|v| v.is_finite() && *v >= 0.0)
+        {
             return Err(SimError::NonFinite { what: "joint gain" });
         }
         self.gains[j] = (stiffness, damping, max_torque);
@@ -705,7 +739,12 @@ impl World {
 
     /// Sets the external force (N) and torque (N·m), world frame, applied at the object's
     /// centre of mass on every step until changed (zero to remove).
-    pub fn set_object_external_wrench(&mut self, object: usize, force: Vector3<f64>, torque: Vector3<f64>) {
+    pub fn set_object_external_wrench(
+        &mut self,
+        object: usize,
+        force: Vector3<f64>,
+        torque: Vector3<f64>,
+    ) {
         let rb = &mut self.pw.bodies[self.objects[object].0];
         rb.reset_forces(false);
         rb.reset_torques(false);

@@ -143,15 +143,26 @@ impl ObjectSpec {
 
     /// Checks every value.
     pub fn validate(&self) -> Result<(), SimError> {
-        let bad = |msg: String| Err(SimError::Config { field: "object", msg });
+        let bad = |msg: String| {
+            Err(SimError::Config {
+                field: "object",
+                msg,
+            })
+        };
         if !(self.mass.is_finite() && self.mass > 0.0) {
             return bad(format!("mass must be finite and > 0 kg, got {}", self.mass));
         }
         if !(self.friction.is_finite() && self.friction >= 0.0) {
-            return bad(format!("friction must be finite and >= 0, got {}", self.friction));
+            return bad(format!(
+                "friction must be finite and >= 0, got {}",
+                self.friction
+            ));
         }
         if !(self.restitution.is_finite() && (0.0..=1.0).contains(&self.restitution)) {
-            return bad(format!("restitution must be in [0, 1], got {}", self.restitution));
+            return bad(format!(
+                "restitution must be in [0, 1], got {}",
+                self.restitution
+            ));
         }
         if !self.pose.translation.vector.iter().all(|v| v.is_finite())
             || !self.pose.rotation.coords.iter().all(|v| v.is_finite())
@@ -161,7 +172,9 @@ impl ObjectSpec {
             });
         }
         let dims_ok = match &self.shape {
-            ObjectShape::Box { half_extents } => half_extents.iter().all(|v| v.is_finite() && *v > 0.0),
+            ObjectShape::Box { half_extents } => {
+                half_extents.iter().all(|v| v.is_finite() && *v > 0.0)
+            }
             ObjectShape::Sphere { radius } => radius.is_finite() && *radius > 0.0,
             ObjectShape::Cylinder {
                 radius,
@@ -170,14 +183,20 @@ impl ObjectSpec {
             | ObjectShape::Capsule {
                 radius,
                 half_height,
-            } => radius.is_finite() && *radius > 0.0 && half_height.is_finite() && *half_height > 0.0,
+            } => {
+                radius.is_finite() && *radius > 0.0 && half_height.is_finite() && *half_height > 0.0
+            }
             ObjectShape::ConvexMesh { points } => {
-                points.iter().all(|p| p.coords.iter().all(|v| v.is_finite()))
+                points
+                    .iter()
+                    .all(|p| p.coords.iter().all(|v| v.is_finite()))
                     && crate::model::hull_volume_ok(points)
             }
         };
         if !dims_ok {
-            return bad("shape dimensions must be finite and > 0 (mesh: a non-degenerate volume)".into());
+            return bad(
+                "shape dimensions must be finite and > 0 (mesh: a non-degenerate volume)".into(),
+            );
         }
         Ok(())
     }

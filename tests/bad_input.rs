@@ -1,0 +1,358 @@
+//! Issue 2, bad input: every malformed hand gets a one-line error naming the file and the
+//! element, never a panic.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use tactile_grasp::model::{HandModel, ModelError};
+
+static N: AtomicUsize = AtomicUsize::new(0);
+
+/// A fresh folder with `hand.toml` and `hand.urdf`.
+fn setup(urdf: &str, extra_toml: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!(
+        "tg-bad-{}-{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::SeqCst)
+    ));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("hand.urdf"), urdf).unwrap();
+    std::fs::write(
+        dir.join("hand.toml"),
+        format!("urdf = \"hand.urdf\"\n{extra_toml}\n[poses.open]\n"),
+    )
+    .unwrap();
+    dir
+}
+
+const LINK_BOX: &str =
+    r#"<collision><geometry><box size="0.02 0.02 0.05"/></geometry></collision>"#;
+
+fn robot(body: &str) -> String {
+    format!(
+        r#"<?xml version="1.0"?>
+<robot name="t">
+  <link name="palm">{LINK_BOX}</link>
+  <link name="a">{LINK_BOX}</link>
+{body}
+</robot>"#
+    )
+}
+
+fn joint(name: &str, parent: &str, child: &str, extra: &str) -> String {
+    format!(
+        r#"  <joint name="{name}" type="revolute">
+    <parent link="{parent}"/><child link="{child}"/>
+    <origin xyz="0 0 0.05"/>
+    {extra}
+  </joint>"#
+    )
+}
+
+const AXIS_LIMIT: &str =
+    r#"<axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/>"#;
+
+fn load_err(dir: &Path) -> String {
+    let r = std::panic::catch_unwind(|| HandModel::load(dir.join("hand.toml")));
+    let r = r.expect("the loader must not panic");
+    let e: ModelError = r.expect_err("bad input must be an error");
+    let msg = e.to_string();
+    assert!(!msg.contains('\n'), "error must be one line: {msg}");
+    msg
+}
+
+#[test]
+fn a_well_formed_minimal_hand_loads() {
+    let dir = setup(&robot(&joint("j", "palm", "a", AXIS_LIMIT)), "");
+    let hand = HandModel::load(dir.join("hand.toml")).unwrap();
+    assert_eq!(hand.num_joints(), 1);
+    // No inertial anywhere: computed from the 2 x 2 x 5 cm boxes at 1000 kg/m^3.
+    assert!((hand.bodies[1].inertial.mass - 1000.0 * 0.02 * 0.02 * 0.05).abs() < 1e-12);
+    assert!(
+        hand.warnings.iter().any(|w| w.contains("no <inertial>")),
+        "{:?}",
+        hand.warnings
+    );
+}
+
+#[test]
+fn urdf_that_is_not_xml() {
+    let dir = setup("this is <not xml", "");
+    let e = load_err(&dir);
+    assert!(
+        e.contains("hand.urdf") && e.contains("not a valid URDF"),
+        "{e}"
+    );
+}
+
+#[test]
+fn joint_naming_a_link_that_does_not_exist() {
+    let dir = setup(&robot(&joint("j", "palm", "ghost", AXIS_LIMIT)), "");
+    let e = load_err(&dir);
+    assert!(
+        e.contains("hand.urdf") && e.contains("joint 'j'") && e.contains("'ghost' does not exist"),
+        "{e}"
+    );
+}
+
+#[test]
+fn two_roots() {
+    let dir = setup(&robot(""), "");
+    let e = load_err(&dir);
+    assert!(
+        e.contains("hand.urdf") && e.contains("expected one root link, found 2"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_cycle() {
+    let body = format!(
+        "  <link name=\"b\">{LINK_BOX}</link>\n{}\n{}\n{}",
+        joint("j1", "palm", "a", AXIS_LIMIT),
+        joint("j2", "a", "b", AXIS_LIMIT),
+        joint("j3", "b", "a", AXIS_LIMIT)
+    );
+    let dir = setup(&robot(&body), "");
+    let e = load_err(&dir);
+    assert!(
+        e.contains("hand.urdf") && e.contains("joint 'j3'") && e.contains("already has parent"),
+        "{e}"
+    );
+    // A pure cycle with no root at all.
+    let body = format!(
+        "{}\n{}",
+        joint("j1", "palm", "a", AXIS_LIMIT),
+        joint("j2", "a", "palm", AXIS_LIMIT)
+    );
+    let dir = setup(&robot(&body), "");
+    let e = load_err(&dir);
+    assert!(e.contains("cycle"), "{e}");
+}
+
+#[test]
+fn lower_above_upper() {
+    let lim = r#"<axis xyz="0 1 0"/><limit lower="1" upper="-1" effort="1" velocity="1"/>"#;
+    let dir = setup(&robot(&joint("j", "palm", "a", lim)), "");
+    let e = load_err(&dir);
+    assert!(
+        e.contains("joint 'j' <limit>") && e.contains("lower <= upper"),
+        "{e}"
+    );
+}
+
+#[test]
+fn zero_length_axis() {
+    let lim = r#"<axis xyz="0 0 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/>"#;
+    let dir = setup(&robot(&joint("j", "palm", "a", lim)), "");
+    let e = load_err(&dir);
+    assert!(
+        e.contains("joint 'j' <axis>") && e.contains("non-zero"),
+        "{e}"
+    );
+}
+
+#[test]
+fn nan_or_inf_anywhere() {
+    for bad in ["nan", "NaN", "inf", "-inf"] {
+        let lim = format!(
+            r#"<axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/><dynamics damping="{bad}"/>"#
+        );
+        let dir = setup(&robot(&joint("j", "palm", "a", &lim)), "");
+        let e = load_err(&dir);
+        assert!(
+            e.contains("hand.urdf") && e.contains("<dynamics damping=") && e.contains("line "),
+            "{e}"
+        );
+        let urdf = robot(&joint("j", "palm", "a", AXIS_LIMIT))
+            .replace("0.02 0.02 0.05", &format!("0.02 {bad} 0.05"));
+        let dir = setup(&urdf, "");
+        let e = load_err(&dir);
+        assert!(e.contains("<box size="), "{e}");
+    }
+}
+
+#[test]
+fn missing_collision_mesh_is_an_error_missing_visual_mesh_a_warning() {
+    let mesh = |kind: &str| {
+        format!(
+            r#"<link name="b"><{kind}><geometry><mesh filename="package://nopkg/meshes/missing.stl"/></geometry></{kind}>{LINK_BOX}</link>"#
+        )
+    };
+    let body = format!(
+        "{}\n{}\n{}",
+        mesh("collision").replace(LINK_BOX, ""),
+        joint("j", "palm", "a", AXIS_LIMIT),
+        joint("k", "a", "b", AXIS_LIMIT)
+    );
+    let dir = setup(&robot(&body), "");
+    let e = load_err(&dir);
+    assert!(
+        e.contains("link 'b' <collision> #0")
+            && e.contains("missing.stl")
+            && e.contains("not found"),
+        "{e}"
+    );
+
+    let body = format!(
+        "{}\n{}\n{}",
+        mesh("visual"),
+        joint("j", "palm", "a", AXIS_LIMIT),
+        joint("k", "a", "b", AXIS_LIMIT)
+    );
+    let dir = setup(&robot(&body), "");
+    let hand = HandModel::load(dir.join("hand.toml")).unwrap();
+    assert!(
+        hand.warnings
+            .iter()
+            .any(|w| w.contains("<visual>") && w.contains("missing.stl")),
+        "{:?}",
+        hand.warnings
+    );
+}
+
+fn write_binary_stl(path: &Path, tris: &[[[f32; 3]; 3]]) {
+    let mut b = vec![0u8; 80];
+    b.extend_from_slice(&(tris.len() as u32).to_le_bytes());
+    for t in tris {
+        b.extend_from_slice(&[0u8; 12]);
+        for v in t {
+            for c in v {
+                b.extend_from_slice(&c.to_le_bytes());
+            }
+        }
+        b.extend_from_slice(&[0u8; 2]);
+    }
+    std::fs::write(path, b).unwrap();
+}
+
+fn mesh_hand(file: &str) -> String {
+    let body = format!(
+        r#"<link name="b"><collision><geometry><mesh filename="{file}" scale="2 2 2"/></geometry></collision></link>
+{}
+{}"#,
+        joint("j", "palm", "a", AXIS_LIMIT),
+        joint("k", "a", "b", AXIS_LIMIT)
+    );
+    robot(&body)
+}
+
+#[test]
+fn binary_and_ascii_stl_meshes_load_as_convex_hulls() {
+    // A unit-corner tetrahedron, scaled by 2: volume 8/6 m^3... in millimetres-ish units.
+    let s = 0.01f32;
+    let (o, x, y, z) = ([0.0, 0.0, 0.0], [s, 0.0, 0.0], [0.0, s, 0.0], [0.0, 0.0, s]);
+    let tris = [[o, y, x], [o, x, z], [o, z, y], [x, y, z]];
+    let dir = setup(&mesh_hand("tet.stl"), "");
+    write_binary_stl(&dir.join("tet.stl"), &tris);
+    let bin = HandModel::load(dir.join("hand.toml")).unwrap();
+    let vol = 8.0 * (s as f64).powi(3) / 6.0;
+    assert!((bin.bodies[2].inertial.mass - 1000.0 * vol).abs() < 1e-6 * 1000.0 * vol);
+
+    let mut ascii = String::from("solid tet\n");
+    for t in &tris {
+        ascii.push_str("facet normal 0 0 0\n outer loop\n");
+        for v in t {
+            ascii.push_str(&format!("  vertex {} {} {}\n", v[0], v[1], v[2]));
+        }
+        ascii.push_str(" endloop\nendfacet\n");
+    }
+    ascii.push_str("endsolid tet\n");
+    let dir = setup(&mesh_hand("tet_ascii.stl"), "");
+    std::fs::write(dir.join("tet_ascii.stl"), ascii).unwrap();
+    let asc = HandModel::load(dir.join("hand.toml")).unwrap();
+    assert!((asc.bodies[2].inertial.mass - bin.bodies[2].inertial.mass).abs() < 1e-12);
+}
+
+#[test]
+fn empty_or_degenerate_mesh() {
+    let dir = setup(&mesh_hand("empty.stl"), "");
+    write_binary_stl(&dir.join("empty.stl"), &[]);
+    let e = load_err(&dir);
+    assert!(
+        e.contains("link 'b' <collision> #0") && e.contains("empty.stl"),
+        "{e}"
+    );
+
+    let dir = setup(&mesh_hand("flat.stl"), "");
+    let f = [[0.0, 0.0, 0.0], [0.01, 0.0, 0.0], [0.0, 0.01, 0.0]];
+    let g = [[0.01, 0.01, 0.0], [0.01, 0.0, 0.0], [0.0, 0.01, 0.0]];
+    write_binary_stl(&dir.join("flat.stl"), &[f, g]);
+    let e = load_err(&dir);
+    assert!(e.contains("flat.stl") && e.contains("degenerate"), "{e}");
+
+    let dir = setup(&mesh_hand("garbage.stl"), "");
+    std::fs::write(dir.join("garbage.stl"), b"solid x\nfacet nonsense").unwrap();
+    let e = load_err(&dir);
+    assert!(e.contains("garbage.stl"), "{e}");
+}
+
+#[test]
+fn hand_toml_naming_a_link_not_in_the_urdf() {
+    let pad = "[[pads]]\nname = \"tip\"\nlink = \"nope\"\nshape = { type = \"flat\", size = [0.01, 0.01] }\n";
+    let dir = setup(&robot(&joint("j", "palm", "a", AXIS_LIMIT)), pad);
+    let e = load_err(&dir);
+    assert!(
+        e.contains("hand.toml")
+            && e.contains("pads[0] ('tip').link")
+            && e.contains("'nope' is not in"),
+        "{e}"
+    );
+}
+
+#[test]
+fn hand_toml_syntax_unknown_keys_and_values() {
+    let dir = setup(&robot(&joint("j", "palm", "a", AXIS_LIMIT)), "density = \n");
+    let e = load_err(&dir);
+    assert!(e.contains("hand.toml:2:"), "{e}");
+    let dir = setup(
+        &robot(&joint("j", "palm", "a", AXIS_LIMIT)),
+        "densty = 3.0\n",
+    );
+    let e = load_err(&dir);
+    assert!(e.contains("hand.toml:2:") && e.contains("densty"), "{e}");
+    let dir = setup(
+        &robot(&joint("j", "palm", "a", AXIS_LIMIT)),
+        "density = -3.0\n",
+    );
+    let e = load_err(&dir);
+    assert!(
+        e.contains("hand.toml") && e.contains("density") && e.contains("> 0"),
+        "{e}"
+    );
+    let dir = setup(
+        &robot(&joint("j", "palm", "a", AXIS_LIMIT)),
+        "[actuator.joints.zz]\nstiffness = 1.0\n",
+    );
+    let e = load_err(&dir);
+    assert!(
+        e.contains("actuator.joints.zz") && e.contains("no actuated joint"),
+        "{e}"
+    );
+}
+
+#[test]
+fn zero_effort_and_missing_limits_take_the_defaults_with_a_warning() {
+    let lim = r#"<axis xyz="0 1 0"/><limit effort="0" velocity="0"/>"#;
+    let dir = setup(
+        &robot(&joint("j", "palm", "a", lim)),
+        "[joint_defaults]\neffort = 0.9\nlower = -0.5\nupper = 0.7\n",
+    );
+    let hand = HandModel::load(dir.join("hand.toml")).unwrap();
+    let j = &hand.joints[0];
+    assert_eq!(
+        (j.effort, j.lower, j.upper, j.velocity),
+        (0.9, -0.5, 0.7, 6.0)
+    );
+    assert!(
+        hand.warnings.iter().any(|w| w.contains("effort")),
+        "{:?}",
+        hand.warnings
+    );
+    assert!(
+        hand.warnings
+            .iter()
+            .any(|w| w.contains("no position limits")),
+        "{:?}",
+        hand.warnings
+    );
+}
