@@ -52,81 +52,60 @@ pub struct HoldReport {
 }
 
 impl HoldTest {
-    /// Runs the test. `object.pose` must place the object on the ground (height 0) inside
-    /// the open hand.
+    /// Runs the test on `setup` (whose object must rest on the table inside the open hand).
     pub fn run(
         &self,
         config: &WorldConfig,
         hand: &HandModel,
-        placement: &HandPlacement,
-        object: &ObjectSpec,
-        grasp: &DVector<f64>,
+        setup: &GraspSetup,
     ) -> Result<HoldReport, crate::sim::SimError> {
-        let mut cfg = config.clone();
-        cfg.ground.get_or_insert(GroundConfig::default());
-        let mut world = World::new(&cfg, hand, placement)?;
-        let obj = world.add_object(object)?;
-        let open = placement
-            .q0
-            .clone()
-            .unwrap_or_else(|| hand.poses["open"].clone());
-        let dt = world.dt();
-        let g = nalgebra::Vector3::from(cfg.gravity);
+        let g = nalgebra::Vector3::from(config.gravity);
         let down = g.try_normalize(1e-12).unwrap_or(-nalgebra::Vector3::z());
-        let steps = |t: f64| (t / dt).round() as u64;
-        let mut diverged = false;
-        let mut max_violation: f64 = 0.0;
         let start = std::time::Instant::now();
-        let mut run =
-            |world: &mut World, n: u64, mut each: Box<dyn FnMut(&mut World, u64) + '_>| {
-                for i in 0..n {
-                    each(world, i);
-                    if world.step() == StepStatus::Diverged {
-                        diverged = true;
-                        return;
-                    }
-                    max_violation = max_violation.max(world.max_limit_violation());
-                }
-            };
-        let n_close = steps(self.close_time).max(1);
-        let mut target = open.clone();
-        run(
-            &mut world,
-            n_close,
-            Box::new(|w: &mut World, i| {
-                let s = ((i + 1) as f64 / n_close as f64).min(1.0);
-                target.copy_from(&(&open * (1.0 - s) + grasp * s));
-                w.set_joint_targets(target.as_slice())
-                    .expect("finite targets");
-            }),
-        );
-        run(&mut world, steps(self.squeeze_time), Box::new(|_, _| {}));
-        world.remove_ground();
-        run(&mut world, steps(self.settle_time), Box::new(|_, _| {}));
+        let mut run = Runner::default();
+        let (mut world, obj) = setup.close(config, hand, self, &mut run)?;
         let z0 = world.object_com(obj).coords.dot(&down);
         let mut max_drop: f64 = 0.0;
-        run(
-            &mut world,
-            steps(self.hold_time),
-            Box::new(|w: &mut World, _| {
-                let d = w.object_com(obj).coords.dot(&down) - z0;
-                max_drop = max_drop.max(d);
-            }),
-        );
+        let n = (self.hold_time / world.dt()).round() as u64;
+        run.steps(&mut world, n, |w, _| {
+            let d = w.object_com(obj).coords.dot(&down) - z0;
+            max_drop = max_drop.max(d);
+        });
         let wall_time = start.elapsed().as_secs_f64();
         let final_drop = world.object_com(obj).coords.dot(&down) - z0;
         let gt = world.ground_truth();
-        let final_hand_normal_force = gt.links.iter().map(|l| l.normal_force).sum();
         Ok(HoldReport {
             max_drop: max_drop.max(final_drop),
             final_drop,
-            max_limit_violation: max_violation,
-            diverged,
-            final_hand_normal_force,
+            max_limit_violation: run.max_violation,
+            diverged: run.diverged,
+            final_hand_normal_force: gt.links.iter().map(|l| l.normal_force).sum(),
             final_hand_force: gt.hand_force_on(obj).norm(),
             steps: world.steps(),
             wall_time,
         })
+    }
+}
+
+/// Steps a world, stopping at divergence and tracking joint-limit violations.
+#[derive(Default)]
+struct Runner {
+    diverged: bool,
+    max_violation: f64,
+}
+
+impl Runner {
+    fn steps(&mut self, world: &mut World, n: u64, mut each: impl FnMut(&mut World, u64)) {
+        for i in 0..n {
+            if self.diverged {
+                return;
+            }
+            each(world, i);
+            if world.step() == StepStatus::Diverged {
+                self.diverged = true;
+            }
+            self.max_violation = self.max_violation.max(world.max_limit_violation());
+        }
     }
 }
 
@@ -165,4 +144,139 @@ pub fn squeeze_targets(
         out[k] = jn.clamp(out[k]);
     }
     out
+}
+
+/// A ready-made grasp: hand placement, object on the table and grasp targets. The shipped
+/// setups are the ones the tests, benches and the `hold` command use.
+#[derive(Clone, Debug)]
+pub struct GraspSetup {
+    /// Where the hand is (palm facing down above a table at height 0).
+    pub placement: HandPlacement,
+    /// The object resting on the table between the open fingers.
+    pub object: ObjectSpec,
+    /// Joint targets of the grasp.
+    pub grasp: DVector<f64>,
+}
+
+impl GraspSetup {
+    /// The four-finger hand (`assets/hands/four_finger`) pinching a 5 cm, 100 g cube:
+    /// palm 15.5 cm above the table, pose `pinch_cube50`.
+    pub fn four_finger_cube(hand: &HandModel) -> Option<Self> {
+        use nalgebra::{Isometry3, Vector3};
+        let mut cube = ObjectSpec::cube(0.05, 0.1);
+        cube.pose = Isometry3::translation(0.0, 0.0, 0.025);
+        Some(GraspSetup {
+            placement: HandPlacement {
+                pose: Isometry3::new(
+                    Vector3::new(0.0, 0.0, 0.155),
+                    Vector3::new(std::f64::consts::PI, 0.0, 0.0),
+                ),
+                ..Default::default()
+            },
+            object: cube,
+            grasp: hand.poses.get("pinch_cube50")?.clone(),
+        })
+    }
+
+    /// The three-finger hand (`assets/hands/three_finger`) pinching a 6 cm, 80 g sphere:
+    /// palm 13.5 cm above the table, pose `pinch_sphere60`.
+    pub fn three_finger_sphere(hand: &HandModel) -> Option<Self> {
+        use crate::sim::ObjectShape;
+        use nalgebra::{Isometry3, Vector3};
+        Some(GraspSetup {
+            placement: HandPlacement {
+                pose: Isometry3::new(
+                    Vector3::new(0.0, 0.0, 0.135),
+                    Vector3::new(std::f64::consts::PI, 0.0, 0.0),
+                ),
+                ..Default::default()
+            },
+            object: ObjectSpec {
+                shape: ObjectShape::Sphere { radius: 0.03 },
+                mass: 0.08,
+                friction: 0.8,
+                restitution: 0.0,
+                pose: Isometry3::translation(0.0, 0.0, 0.03),
+            },
+            grasp: hand.poses.get("pinch_sphere60")?.clone(),
+        })
+    }
+
+    /// The Allegro right hand pinching a 6 cm, 50 g sphere between thumb, index and middle:
+    /// palm facing down (hand x down), contact pose `pinch_sphere60` of the test fixture
+    /// squeezed 20 mm along the pad normals of pads 0, 1 and 3.
+    pub fn allegro_sphere(hand: &HandModel) -> Option<Self> {
+        use crate::sim::ObjectShape;
+        use nalgebra::{Isometry3, Vector3};
+        let contact = hand.poses.get("pinch_sphere60")?.clone();
+        let grasp = squeeze_targets(hand, &contact, &[0, 1, 3], 0.020);
+        let rot = Vector3::new(0.0, std::f64::consts::FRAC_PI_2, 0.0);
+        // Sphere centre in the palm frame at first contact (from the search that found
+        // the pose).
+        let c_hand = Vector3::new(0.1162, 0.0440, -0.0240);
+        let r = 0.03;
+        let c_rel = Isometry3::new(Vector3::zeros(), rot).rotation * c_hand;
+        let palm = Vector3::new(0.0, 0.0, r - c_rel.z);
+        Some(GraspSetup {
+            placement: HandPlacement {
+                pose: Isometry3::new(palm, rot),
+                ..Default::default()
+            },
+            object: ObjectSpec {
+                shape: ObjectShape::Sphere { radius: r },
+                mass: 0.05,
+                friction: 0.8,
+                restitution: 0.0,
+                pose: Isometry3::translation(palm.x + c_rel.x, palm.y + c_rel.y, r),
+            },
+            grasp,
+        })
+    }
+
+    /// Builds the world, closes the hand over `close_time` seconds, squeezes for 0.2 s,
+    /// removes the ground and settles for 0.5 s: a world holding the object, ready to
+    /// step. Returns the world and the object index.
+    pub fn held_world(
+        &self,
+        config: &WorldConfig,
+        hand: &HandModel,
+        close_time: f64,
+    ) -> Result<(World, usize), crate::sim::SimError> {
+        let timing = HoldTest {
+            close_time,
+            ..Default::default()
+        };
+        self.close(config, hand, &timing, &mut Runner::default())
+    }
+
+    fn close(
+        &self,
+        config: &WorldConfig,
+        hand: &HandModel,
+        timing: &HoldTest,
+        run: &mut Runner,
+    ) -> Result<(World, usize), crate::sim::SimError> {
+        let mut cfg = config.clone();
+        cfg.ground.get_or_insert(GroundConfig::default());
+        let mut world = World::new(&cfg, hand, &self.placement)?;
+        let obj = world.add_object(&self.object)?;
+        let open = self
+            .placement
+            .q0
+            .clone()
+            .unwrap_or_else(|| hand.poses["open"].clone());
+        let dt = world.dt();
+        let steps = |t: f64| (t / dt).round() as u64;
+        let n_close = steps(timing.close_time).max(1);
+        run.steps(&mut world, n_close, |w, i| {
+            let s = ((i + 1) as f64 / n_close as f64).min(1.0);
+            let target = &open * (1.0 - s) + &self.grasp * s;
+            w.set_joint_targets(target.as_slice())
+                .expect("finite targets");
+        });
+        run.steps(&mut world, steps(timing.squeeze_time), |_, _| {});
+        world.remove_ground();
+        run.steps(&mut world, steps(timing.settle_time), |_, _| {});
+        Ok((world, obj))
+    }
 }

@@ -11,6 +11,8 @@
 //! Units are SI everywhere (m, kg, s, N, Pa, rad). Physics runs in `f32` (Rapier);
 //! kinematics run in `f64` (nalgebra). The conversion happens in [`convert`] only.
 
+#![warn(missing_docs)]
+
 pub mod convert;
 pub mod grasp;
 pub mod model;

@@ -1,1 +1,180 @@
-fn main() {}
+//! The `tactile-grasp` command line.
+//!
+//! Exit codes: 0 the run met its expectation, 1 it did not, 2 bad input.
+
+use clap::{Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use tactile_grasp::grasp::{GraspSetup, HoldTest};
+use tactile_grasp::model::{HandModel, ModelError};
+use tactile_grasp::sim::{SimError, WorldConfig};
+
+#[derive(Parser)]
+#[command(
+    name = "tactile-grasp",
+    version,
+    about = "Headless testbed for tactile-aware grasp refinement of multi-finger hands"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Setup {
+    /// The four-finger hand pinching a 5 cm, 100 g cube.
+    FourFingerCube,
+    /// The three-finger hand pinching a 6 cm, 80 g sphere.
+    ThreeFingerSphere,
+    /// The Allegro hand pinching a 6 cm, 50 g sphere (needs --hand: an Allegro hand.toml
+    /// with a `pinch_sphere60` pose, e.g. tests/fixtures/allegro/hand.toml).
+    AllegroSphere,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Close a hand on an object on the table, remove the table, and hold the object.
+    ///
+    /// Passes (exit 0) when the object drops at most 2 mm after a 0.5 s settle, no joint
+    /// exceeds its limit by more than 0.02 rad and nothing diverges.
+    ///
+    /// Examples:
+    ///   tactile-grasp hold
+    ///   tactile-grasp hold --mass 0.3 --friction 0.5
+    ///   tactile-grasp hold --setup allegro-sphere --hand tests/fixtures/allegro/hand.toml
+    #[command(verbatim_doc_comment)]
+    Hold {
+        /// Which grasp.
+        #[arg(long, value_enum, default_value = "four-finger-cube")]
+        setup: Setup,
+        /// The hand description (default: the setup's own hand under assets/hands/).
+        #[arg(long)]
+        hand: Option<PathBuf>,
+        /// Object mass, kg (default: the setup's).
+        #[arg(long)]
+        mass: Option<f64>,
+        /// Object friction coefficient (default: the setup's, 0.8).
+        #[arg(long)]
+        friction: Option<f64>,
+        /// Holding time after settling, s.
+        #[arg(long, default_value_t = 5.0)]
+        hold_time: f64,
+        /// Physics time step, s.
+        #[arg(long, default_value_t = 0.001)]
+        dt: f64,
+        /// Solver iterations per step.
+        #[arg(long, default_value_t = 4)]
+        solver_iterations: usize,
+    },
+}
+
+#[derive(Debug, thiserror::Error)]
+enum CliError {
+    #[error("{0}")]
+    Model(#[from] ModelError),
+    #[error("{0}")]
+    Sim(#[from] SimError),
+    #[error("{0}")]
+    Usage(String),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(true) => ExitCode::SUCCESS,
+        Ok(false) => ExitCode::from(1),
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<bool, CliError> {
+    match cli.command {
+        Command::Hold {
+            setup,
+            hand,
+            mass,
+            friction,
+            hold_time,
+            dt,
+            solver_iterations,
+        } => {
+            let path = match (hand, setup) {
+                (Some(p), _) => p,
+                (None, Setup::FourFingerCube) => "assets/hands/four_finger/hand.toml".into(),
+                (None, Setup::ThreeFingerSphere) => "assets/hands/three_finger/hand.toml".into(),
+                (None, Setup::AllegroSphere) => {
+                    return Err(CliError::Usage(
+                        "--setup allegro-sphere needs --hand (e.g. tests/fixtures/allegro/hand.toml)".into(),
+                    ));
+                }
+            };
+            let model = HandModel::load(&path)?;
+            for w in &model.warnings {
+                eprintln!("warning: {w}");
+            }
+            let make = match setup {
+                Setup::FourFingerCube => GraspSetup::four_finger_cube,
+                Setup::ThreeFingerSphere => GraspSetup::three_finger_sphere,
+                Setup::AllegroSphere => GraspSetup::allegro_sphere,
+            };
+            let pose = match setup {
+                Setup::FourFingerCube => "pinch_cube50",
+                _ => "pinch_sphere60",
+            };
+            let mut s = make(&model).ok_or_else(|| {
+                CliError::Usage(format!(
+                    "{}: poses.{pose}: the setup needs this pose",
+                    path.display()
+                ))
+            })?;
+            if let Some(m) = mass {
+                s.object.mass = m;
+            }
+            if let Some(mu) = friction {
+                s.object.friction = mu;
+            }
+            if !(hold_time.is_finite() && hold_time > 0.0 && hold_time <= 3600.0) {
+                return Err(CliError::Usage(format!(
+                    "--hold-time: expected a time in (0, 3600] s, got {hold_time}"
+                )));
+            }
+            let config = WorldConfig {
+                dt,
+                solver_iterations,
+                ..Default::default()
+            };
+            let test = HoldTest {
+                hold_time,
+                ..Default::default()
+            };
+            let r = test.run(&config, &model, &s)?;
+            let held = !r.diverged && r.max_drop <= 2e-3 && r.max_limit_violation <= 0.02;
+            println!(
+                "{}: {} ({} kg, mu {}): drop {:.3} mm (max {:.3} mm) over {} s, hand force {:.3} N (m g {:.3} N), grip {:.2} N, limit violation {:.4} rad{}",
+                path.display(),
+                if held { "HELD" } else { "NOT HELD" },
+                s.object.mass,
+                s.object.friction,
+                r.final_drop * 1e3,
+                r.max_drop * 1e3,
+                hold_time,
+                r.final_hand_force,
+                s.object.mass * config.gravity[2].abs(),
+                r.final_hand_normal_force + 0.0,
+                r.max_limit_violation,
+                if r.diverged { ", DIVERGED" } else { "" }
+            );
+            println!(
+                "{} steps in {:.2} s wall: {:.0} steps/s, {:.1}x real time",
+                r.steps,
+                r.wall_time,
+                r.steps as f64 / r.wall_time,
+                r.steps as f64 * dt / r.wall_time
+            );
+            Ok(held)
+        }
+    }
+}

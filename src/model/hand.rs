@@ -164,7 +164,7 @@ pub struct Origin {
 
 impl Origin {
     /// As an isometry.
-    pub fn to_isometry(&self) -> Isometry3<f64> {
+    pub fn to_isometry(self) -> Isometry3<f64> {
         rpy_isometry(self.xyz, self.rpy)
     }
 }

@@ -28,7 +28,10 @@ pub fn read_stl_points(path: &Path, scale: Vector3<f64>) -> Result<Vec<Point3<f6
 
 /// Convex hull of a point set. Errors when the points do not span a volume (fewer than
 /// four points, coplanar or collinear points).
-pub fn convex_hull(points: &[Point3<f64>]) -> Result<(Vec<Point3<f64>>, Vec<[u32; 3]>), String> {
+/// Hull vertices and outward triangles.
+pub type Hull = (Vec<Point3<f64>>, Vec<[u32; 3]>);
+
+pub fn convex_hull(points: &[Point3<f64>]) -> Result<Hull, String> {
     if points.len() < 4 {
         return Err(format!(
             "degenerate mesh: {} distinct points cannot bound a volume",
@@ -53,7 +56,7 @@ pub fn convex_hull(points: &[Point3<f64>]) -> Result<(Vec<Point3<f64>>, Vec<[u32
     };
     let vol = super::inertia::of_geometry(&g, 1.0).mass;
     // A hull thinner than ~1e-6 of its extent in some direction is flat.
-    if idx.len() < 4 || !(vol > 1e-9 * extent.max(1e-6).powi(3)) {
+    if idx.len() < 4 || vol.is_nan() || vol <= 1e-9 * extent.max(1e-6).powi(3) {
         return Err("degenerate mesh: its points are coplanar (zero volume)".into());
     }
     Ok((verts, idx))

@@ -39,13 +39,13 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
             shapes.push((origin, g));
         }
         for (vi, v) in link.visual.iter().enumerate() {
-            if let urdf_rs::Geometry::Mesh { filename, .. } = &v.geometry {
-                if let Err(e) = resolve_mesh_path(filename, path) {
-                    warnings.push(format!(
-                        "{}: {el} <visual> #{vi}: {e} (visual geometry is not simulated)",
-                        path.display()
-                    ));
-                }
+            if let urdf_rs::Geometry::Mesh { filename, .. } = &v.geometry
+                && let Err(e) = resolve_mesh_path(filename, path)
+            {
+                warnings.push(format!(
+                    "{}: {el} <visual> #{vi}: {e} (visual geometry is not simulated)",
+                    path.display()
+                ));
             }
         }
         let i = &link.inertial;
@@ -63,7 +63,7 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
                 acc.combined(&inertia::of_geometry(g, desc.density).transformed(o))
             })
         } else {
-            if !(m > 0.0) {
+            if m.is_nan() || m <= 0.0 {
                 return Err(ModelError::invalid(
                     path,
                     format!("{el} <inertial> <mass>"),
@@ -118,8 +118,8 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
     // Stack entries: (link, body it joins or None for a new body, offset, pending joint).
     // A moving joint's body is created when its entry is popped, so bodies and joints are
     // numbered in true depth-first order (each finger's joints contiguous).
-    let mut stack: Vec<(&str, Option<usize>, Isometry3<f64>, Option<Joint>)> =
-        vec![(tree.root, Some(0), Isometry3::identity(), None)];
+    type Visit<'a> = (&'a str, Option<usize>, Isometry3<f64>, Option<Joint>);
+    let mut stack: Vec<Visit> = vec![(tree.root, Some(0), Isometry3::identity(), None)];
     while let Some((link, body, offset, pending)) = stack.pop() {
         let body = match (body, pending) {
             (Some(b), _) => b,
@@ -275,7 +275,7 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
         ));
     }
     for (i, b) in bodies.iter().enumerate().skip(1) {
-        if !(b.inertial.mass > 0.0) {
+        if b.inertial.mass.is_nan() || b.inertial.mass <= 0.0 {
             return Err(ModelError::invalid(
                 path,
                 format!("link '{}'", b.name),
@@ -615,10 +615,10 @@ fn check_finite_attributes(text: &str, path: &Path) -> Result<(), ModelError> {
         let tag = &text[start + 1..end];
         i = end + 1;
         if tag.starts_with('!') || tag.starts_with('?') || tag.starts_with('/') {
-            if tag.starts_with("!--") {
-                if let Some(c) = text[start..].find("-->") {
-                    i = start + c + 3;
-                }
+            if tag.starts_with("!--")
+                && let Some(c) = text[start..].find("-->")
+            {
+                i = start + c + 3;
             }
             continue;
         }

@@ -220,14 +220,15 @@ impl World {
                 ..Default::default()
             };
             for (oi, c) in &out.points {
-                if let Other::Hand { body: b, shape } = c.other {
-                    if b == *body && shapes.contains(&shape) {
-                        if lc.num_points == 0 {
-                            lc.object = *oi;
-                        }
-                        let com = point_from_glam(pw.bodies[self.objects[*oi].0].center_of_mass());
-                        accumulate(&mut lc, c, &com);
+                if let Other::Hand { body: b, shape } = c.other
+                    && b == *body
+                    && shapes.contains(&shape)
+                {
+                    if lc.num_points == 0 {
+                        lc.object = *oi;
                     }
+                    let com = point_from_glam(pw.bodies[self.objects[*oi].0].center_of_mass());
+                    accumulate(&mut lc, c, &com);
                 }
             }
             finish(&mut lc);

@@ -216,13 +216,13 @@ impl WorldConfig {
                 msg: format!("expected 1..=1000, got {}", self.solver_iterations),
             });
         }
-        if let Some(g) = &self.ground {
-            if !g.height.is_finite() || !(g.friction.is_finite() && g.friction >= 0.0) {
-                return Err(SimError::Config {
-                    field: "ground",
-                    msg: "expected a finite height and friction >= 0".into(),
-                });
-            }
+        if let Some(g) = &self.ground
+            && !(g.height.is_finite() && g.friction.is_finite() && g.friction >= 0.0)
+        {
+            return Err(SimError::Config {
+                field: "ground",
+                msg: "expected a finite height and friction >= 0".into(),
+            });
         }
         Ok(())
     }
@@ -400,10 +400,10 @@ impl World {
             joints.push(h);
             gains.push((act.stiffness, act.damping, act.max_torque));
         }
-        if let Some(h) = joints.first() {
-            if let Some((mb, _)) = pw.multibody_joints.get_mut(*h) {
-                mb.set_self_contacts_enabled(false);
-            }
+        if let Some(h) = joints.first()
+            && let Some((mb, _)) = pw.multibody_joints.get_mut(*h)
+        {
+            mb.set_self_contacts_enabled(false);
         }
         // Initial joint coordinates: the bodies were placed at q0; set the reduced
         // coordinates to match so that the first step does not snap them.
@@ -414,11 +414,11 @@ impl World {
                 l.joint.apply_displacement(&disp);
             }
         }
-        if let Some(h) = joints.first() {
-            if let Some((mb, _)) = pw.multibody_joints.get_mut(*h) {
-                mb.forward_kinematics(&pw.bodies, true);
-                mb.update_rigid_bodies(&mut pw.bodies, true);
-            }
+        if let Some(h) = joints.first()
+            && let Some((mb, _)) = pw.multibody_joints.get_mut(*h)
+        {
+            mb.forward_kinematics(&pw.bodies, true);
+            mb.update_rigid_bodies(&mut pw.bodies, true);
         }
         let wrist = if placement.driven {
             let w = pw.insert_body(
