@@ -17,7 +17,11 @@ fn fk_and_jacobians(c: &mut Criterion) {
         let hand = HandModel::load(path).unwrap();
         let kin = Kinematics::new(&hand);
         let n = hand.num_joints();
-        let q: Vec<f64> = hand.joints.iter().map(|j| 0.5 * (j.lower + j.upper)).collect();
+        let q: Vec<f64> = hand
+            .joints
+            .iter()
+            .map(|j| 0.5 * (j.lower + j.upper))
+            .collect();
         let mut poses = LinkPoses::default();
         let mut jc = Matrix3xX::zeros(n);
         let mut jn = Matrix3xX::zeros(n);

@@ -12,15 +12,32 @@ use tactile_grasp::sim::{World, WorldConfig};
 type SetupFn = fn(&HandModel) -> Option<GraspSetup>;
 
 const WORLDS: [(&str, &str, SetupFn, f64); 3] = [
-    ("four_finger_cube", "assets/hands/four_finger/hand.toml", GraspSetup::four_finger_cube, 0.3),
-    ("three_finger_sphere", "assets/hands/three_finger/hand.toml", GraspSetup::three_finger_sphere, 0.3),
-    ("allegro_sphere", "tests/fixtures/allegro/hand.toml", GraspSetup::allegro_sphere, 0.6),
+    (
+        "four_finger_cube",
+        "assets/hands/four_finger/hand.toml",
+        GraspSetup::four_finger_cube,
+        0.3,
+    ),
+    (
+        "three_finger_sphere",
+        "assets/hands/three_finger/hand.toml",
+        GraspSetup::three_finger_sphere,
+        0.3,
+    ),
+    (
+        "allegro_sphere",
+        "tests/fixtures/allegro/hand.toml",
+        GraspSetup::allegro_sphere,
+        0.6,
+    ),
 ];
 
 fn held(path: &str, setup: SetupFn, close: f64) -> World {
     let hand = HandModel::load(path).unwrap();
     let s = setup(&hand).unwrap();
-    s.held_world(&WorldConfig::default(), &hand, close).unwrap().0
+    s.held_world(&WorldConfig::default(), &hand, close)
+        .unwrap()
+        .0
 }
 
 fn step(c: &mut Criterion) {
