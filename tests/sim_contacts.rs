@@ -1,7 +1,7 @@
 //! Issue 2, part 4: ground-truth contact wrenches against statics.
 
 use nalgebra::{Isometry3, Vector3};
-use std::f64::consts::PI;
+use tactile_grasp::grasp::GraspSetup;
 use tactile_grasp::model::HandModel;
 use tactile_grasp::sim::{GroundConfig, HandPlacement, ObjectSpec, Other, World, WorldConfig};
 
@@ -109,29 +109,11 @@ fn sliding_box_reported_friction_is_the_force_that_decelerates_it() {
 #[test]
 fn fingertip_pads_of_a_held_box_carry_its_weight() {
     let hand = HandModel::load("assets/hands/four_finger/hand.toml").unwrap();
-    let config = WorldConfig {
-        ground: Some(GroundConfig::default()),
-        ..Default::default()
-    };
-    let placement = HandPlacement {
-        pose: Isometry3::new(Vector3::new(0.0, 0.0, 0.155), Vector3::new(PI, 0.0, 0.0)),
-        ..Default::default()
-    };
-    let mut world = World::new(&config, &hand, &placement).unwrap();
-    let mut cube = ObjectSpec::cube(0.05, 0.1);
-    cube.pose = Isometry3::translation(0.0, 0.0, 0.025);
-    world.add_object(&cube).unwrap();
-    let open = hand.poses["open"].clone();
-    let grasp = hand.poses["pinch_cube50"].clone();
-    for i in 0..500 {
-        let s = ((i + 1) as f64 / 300.0).min(1.0);
-        world
-            .set_joint_targets((&open * (1.0 - s) + &grasp * s).as_slice())
-            .unwrap();
-        world.step();
-    }
-    world.remove_ground();
-    for _ in 0..1000 {
+    let setup = GraspSetup::four_finger_cube(&hand).unwrap();
+    let (mut world, _) = setup
+        .held_world(&WorldConfig::default(), &hand, 0.3)
+        .unwrap();
+    for _ in 0..500 {
         world.step();
     }
     let gt = world.ground_truth();

@@ -2,37 +2,22 @@
 //! Rapier (verified in the design), so a driven palm is a dynamic root welded to a
 //! kinematic wrist. This checks that it tracks its trajectory and carries a held object.
 
-use nalgebra::{Isometry3, Vector3};
+use nalgebra::Isometry3;
 use std::f64::consts::PI;
+use tactile_grasp::grasp::GraspSetup;
 use tactile_grasp::model::HandModel;
-use tactile_grasp::sim::{GroundConfig, HandPlacement, ObjectSpec, StepStatus, World, WorldConfig};
+use tactile_grasp::sim::{HandPlacement, StepStatus, World, WorldConfig};
 
 #[test]
 fn driven_palm_tracks_a_lift_and_carries_the_held_cube() {
     let hand = HandModel::load("assets/hands/four_finger/hand.toml").unwrap();
-    let config = WorldConfig {
-        ground: Some(GroundConfig::default()),
-        ..Default::default()
-    };
-    let start = Isometry3::new(Vector3::new(0.0, 0.0, 0.155), Vector3::new(PI, 0.0, 0.0));
-    let placement = HandPlacement {
-        pose: start,
-        driven: true,
-        ..Default::default()
-    };
-    let mut world = World::new(&config, &hand, &placement).unwrap();
-    let mut cube = ObjectSpec::cube(0.05, 0.1);
-    cube.pose = Isometry3::translation(0.0, 0.0, 0.025);
-    let o = world.add_object(&cube).unwrap();
-    let open = hand.poses["open"].clone();
-    let grasp = hand.poses["pinch_cube50"].clone();
-    for i in 0..500 {
-        let s = ((i + 1) as f64 / 300.0).min(1.0);
-        world
-            .set_joint_targets((&open * (1.0 - s) + &grasp * s).as_slice())
-            .unwrap();
-        assert_eq!(world.step(), StepStatus::Ok);
-    }
+    let mut setup = GraspSetup::four_finger_cube(&hand).unwrap();
+    setup.placement.driven = true;
+    let start = setup.placement.pose;
+    // Closed, ground removed, settled: held by the driven palm alone.
+    let (mut world, o) = setup
+        .held_world(&WorldConfig::default(), &hand, 0.3)
+        .unwrap();
     let rel0 = world.palm_pose().inverse() * world.object_pose(o);
     // Lift 10 cm in 1 s (smooth cosine profile), then shake sideways at 2 Hz, 1 cm.
     let mut worst_track: f64 = 0.0;
@@ -69,6 +54,6 @@ fn driven_palm_tracks_a_lift_and_carries_the_held_cube() {
     assert!(slip < 3e-3, "cube moved {:.2} mm in the hand", slip * 1e3);
     assert!(world.object_pose(o).translation.z > 0.1, "cube was lifted");
     // A fixed palm refuses a target.
-    let mut fixed = World::new(&config, &hand, &HandPlacement::default()).unwrap();
+    let mut fixed = World::new(&WorldConfig::default(), &hand, &HandPlacement::default()).unwrap();
     assert!(fixed.set_palm_target(start).is_err());
 }
