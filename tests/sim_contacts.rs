@@ -140,3 +140,85 @@ fn fingertip_pads_of_a_held_box_carry_its_weight() {
         assert!(p.contact.normal.x.abs() > 0.95, "{:?}", p.contact.normal);
     }
 }
+
+#[test]
+fn every_object_shape_rests_with_forces_summing_to_mg() {
+    use nalgebra::Point3;
+    use tactile_grasp::sim::ObjectShape;
+    let hex = tactile_grasp::model::load_convex_mesh(
+        std::path::Path::new("assets/objects/hex_prism.stl"),
+        Vector3::repeat(1.0),
+    )
+    .unwrap();
+    assert_eq!(hex.len(), 12, "the prism's hull has 12 corners");
+    let shapes: Vec<(ObjectShape, f64)> = vec![
+        (
+            ObjectShape::Box {
+                half_extents: Vector3::new(0.03, 0.02, 0.01),
+            },
+            0.01,
+        ),
+        (ObjectShape::Sphere { radius: 0.02 }, 0.02),
+        (
+            ObjectShape::Cylinder {
+                radius: 0.02,
+                half_height: 0.03,
+            },
+            0.03,
+        ),
+        (
+            ObjectShape::Capsule {
+                radius: 0.015,
+                half_height: 0.02,
+            },
+            0.015,
+        ),
+        (
+            ObjectShape::ConvexMesh {
+                points: hex.iter().map(|p| Point3::new(p.x, p.y, p.z)).collect(),
+            },
+            0.025,
+        ),
+    ];
+    for (shape, z) in shapes {
+        let (mut world, _) = ground_world();
+        let o = world
+            .add_object(&ObjectSpec {
+                shape: shape.clone(),
+                mass: 0.15,
+                friction: 0.8,
+                restitution: 0.0,
+                // Capsules lie on their side (upright they would topple and roll).
+                pose: if matches!(shape, ObjectShape::Capsule { .. }) {
+                    Isometry3::new(
+                        Vector3::new(0.2, 0.0, z),
+                        Vector3::x() * std::f64::consts::FRAC_PI_2,
+                    )
+                } else {
+                    Isometry3::translation(0.2, 0.0, z)
+                },
+            })
+            .unwrap();
+        for _ in 0..800 {
+            world.step();
+        }
+        let (v0, _) = world.object_velocity(o);
+        world.step();
+        let (v1, _) = world.object_velocity(o);
+        assert!(
+            (world.object_mass(o) - 0.15).abs() < 1e-5,
+            "{shape:?}: mass {}",
+            world.object_mass(o)
+        );
+        let f = world.ground_truth().total_force_on(o);
+        let mg = 0.15 * 9.81;
+        assert!((f.z - mg).abs() <= 0.01 * mg, "{shape:?}: {f:?}");
+        // Horizontally, whatever friction remains (a lying capsule may still roll slowly)
+        // is exactly what changes the momentum.
+        let dp = 0.15 * (v1 - v0) / world.dt();
+        assert!(
+            (dp.xy() - f.xy()).norm() <= 0.01 * mg,
+            "{shape:?}: m dv/dt {dp:?} vs {f:?}"
+        );
+    }
+}
