@@ -114,3 +114,30 @@ fn forward_kinematics_matches_rapier_after_the_world_moved_the_joints() {
         assert!(err < 0.02, "{path}: servo error {err}");
     }
 }
+
+#[test]
+fn a_world_built_at_a_nonzero_initial_configuration_starts_there() {
+    let mut rng = StdRng::seed_from_u64(5);
+    for path in HANDS {
+        let hand = HandModel::load(path).unwrap();
+        let kin = Kinematics::new(&hand);
+        let q0 = nalgebra::DVector::from_vec(random_q(&hand, &mut rng));
+        let placement = HandPlacement {
+            pose: Isometry3::translation(0.0, 0.0, 0.5),
+            q0: Some(q0.clone()),
+            ..Default::default()
+        };
+        let world = World::new(&WorldConfig::default(), &hand, &placement).unwrap();
+        let q = world.joint_positions();
+        assert!(
+            (&q - &q0).amax() < 1e-6,
+            "{path}: joint coordinates {q} vs {q0}"
+        );
+        let poses = kin.poses(q0.as_slice());
+        for b in 0..hand.bodies.len() {
+            let d = (placement.pose * poses.bodies[b]).translation.vector
+                - world.body_pose(b).translation.vector;
+            assert!(d.norm() < 1e-5, "{path}: body {b} placed {d:?} off");
+        }
+    }
+}

@@ -222,3 +222,27 @@ fn every_object_shape_rests_with_forces_summing_to_mg() {
         );
     }
 }
+
+#[test]
+fn a_payload_adds_its_weight_to_the_contact_forces() {
+    let (mut world, o) = ground_world();
+    for _ in 0..300 {
+        world.step();
+    }
+    world.add_object_mass(o, 0.1).unwrap();
+    for _ in 0..300 {
+        world.step();
+    }
+    assert!(
+        (world.object_mass(o) - 0.3).abs() < 1e-5,
+        "mass {}",
+        world.object_mass(o)
+    );
+    let f = world.ground_truth().total_force_on(o);
+    assert!((f.z - 0.3 * 9.81).abs() <= 0.01 * 0.3 * 9.81, "{f:?}");
+    assert!(
+        world.add_object_mass(o, -0.5).is_err(),
+        "a mass cannot go negative"
+    );
+    assert!(world.add_object_mass(o, f64::NAN).is_err());
+}
