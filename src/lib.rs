@@ -5,7 +5,7 @@
 //! Data flows one way through the modules:
 //!
 //! ```text
-//! model (URDF + hand.toml, kinematics) ─► sim (Rapier world, ground truth)
+//! model (URDF + hand.toml, kinematics) ─► sim (Rapier world, ground truth) ─► tactile
 //! ```
 //!
 //! Units are SI everywhere (m, kg, s, N, Pa, rad). Physics runs in `f32` (Rapier);
@@ -17,3 +17,4 @@ pub mod convert;
 pub mod grasp;
 pub mod model;
 pub mod sim;
+pub mod tactile;

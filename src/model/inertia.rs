@@ -166,17 +166,7 @@ mod tests {
                 }
             }
         }
-        let f32pts: Vec<_> = v
-            .iter()
-            .map(|p| parry3d::math::Vector::new(p.x as f32, p.y as f32, p.z as f32))
-            .collect();
-        let (_, idx) = parry3d::transformation::try_convex_hull(&f32pts).unwrap();
-        // Keep the f64 vertices (the hull of a box keeps all 8, but maybe reordered):
-        let (hv, _) = parry3d::transformation::try_convex_hull(&f32pts).unwrap();
-        let vertices = hv
-            .iter()
-            .map(|p| Point3::new(p.x as f64, p.y as f64, p.z as f64))
-            .collect();
+        let (vertices, idx) = super::super::mesh::convex_hull(&v).unwrap();
         Geometry::ConvexMesh {
             vertices,
             triangles: idx,
