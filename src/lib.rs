@@ -5,15 +5,18 @@
 //! Data flows one way through the modules:
 //!
 //! ```text
-//! model (URDF + hand.toml, kinematics) ─► sim (Rapier world, ground truth) ─► tactile
+//! model (URDF + hand.toml, kinematics) ─► sim (Rapier world, ground truth) ─► tactile ─► estimate
 //! ```
 //!
 //! Units are SI everywhere (m, kg, s, N, Pa, rad). Physics runs in `f32` (Rapier);
 //! kinematics run in `f64` (nalgebra). The conversion happens in [`convert`] only.
 
 #![warn(missing_docs)]
+// Index loops read better than iterator chains in the numeric kernels.
+#![allow(clippy::needless_range_loop)]
 
 pub mod convert;
+pub mod estimate;
 pub mod grasp;
 pub mod model;
 pub mod sim;

@@ -22,7 +22,7 @@
 //! link = "index_tip"
 //! shape = { type = "sphere_cap", radius = 0.012, half_angle = 1.2 }
 //! origin = { xyz = [0, 0, 0], rpy = [0, 0, 0] }  # pad frame in the link frame; z is outward
-//! taxels = { rows = 8, cols = 8 }  # reserved for the tactile layer
+//! taxels = { rows = 8, cols = 8 }  # taxel grid and skin (see TaxelGrid)
 //!
 //! [poses.open]                     # required; joints not named are 0
 //! index_mcp = 0.0
@@ -130,7 +130,7 @@ fn default_half_angle() -> f64 {
     1.0
 }
 
-/// The taxel grid of a pad (consumed by the tactile layer).
+/// The taxel grid and skin of a pad.
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct TaxelGrid {
@@ -140,6 +140,15 @@ pub struct TaxelGrid {
     pub cols: usize,
     /// Elastomer skin thickness, m (default 0.002).
     pub skin_thickness: f64,
+    /// Skin Young's modulus, Pa (default 2e5, a soft silicone). The skin is an elastic
+    /// foundation of stiffness `modulus / skin_thickness` (Pa per m of indentation).
+    pub modulus: f64,
+    /// Whether each taxel also measures tangential traction (default false: pressure only,
+    /// shear is read from the centre-of-pressure shift).
+    pub three_axis: bool,
+    /// Tangential stiffness of the skin, N/m (default 2000): a tangential force `f_t`
+    /// shifts the pressure pattern by `f_t / shear_stiffness` on pressure-only pads.
+    pub shear_stiffness: f64,
 }
 
 impl Default for TaxelGrid {
@@ -148,6 +157,9 @@ impl Default for TaxelGrid {
             rows: 8,
             cols: 8,
             skin_thickness: 0.002,
+            modulus: 2e5,
+            three_axis: false,
+            shear_stiffness: 2000.0,
         }
     }
 }
@@ -355,6 +367,8 @@ impl HandDescription {
                 ));
             }
             positive(t.skin_thickness, &format!("{el}.taxels.skin_thickness"))?;
+            positive(t.modulus, &format!("{el}.taxels.modulus"))?;
+            positive(t.shear_stiffness, &format!("{el}.taxels.shear_stiffness"))?;
         }
         if !self.poses.contains_key("open") {
             return Err(ModelError::invalid(

@@ -43,6 +43,8 @@ pub struct ContactPoint {
     pub dist: f64,
     /// Velocity of the object's material point relative to the other body's, m/s.
     pub relative_velocity: Vector3<f64>,
+    /// The effective friction coefficient of the contact.
+    pub friction: f64,
 }
 
 impl ContactPoint {
@@ -80,6 +82,8 @@ pub struct LinkContact {
     pub slip_velocity: Vector3<f64>,
     /// Number of solver contacts.
     pub num_points: usize,
+    /// Effective friction coefficient (of the first contact; all contacts of a pair share it).
+    pub friction: f64,
 }
 
 /// The resultant on one pad (the contacts of the pad link's collision shapes).
@@ -180,6 +184,7 @@ impl World {
                                 force: vec_from_glam(f_obj) * inv_dt,
                                 dist: sc.dist as f64,
                                 relative_velocity: vec_from_glam(v_obj - v_other),
+                                friction: m.data.friction as f64,
                             },
                         ));
                     }
@@ -252,6 +257,7 @@ fn accumulate(l: &mut LinkContact, c: &ContactPoint, com: &Point3<f64>) {
     let fn_ = c.normal_force().max(0.0);
     let vt = c.relative_velocity - c.normal * c.relative_velocity.dot(&c.normal);
     if l.num_points == 0 {
+        l.friction = c.friction;
         // Fallbacks for contacts that carry no force yet.
         l.point = c.point;
         l.normal = c.normal;

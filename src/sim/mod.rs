@@ -692,6 +692,18 @@ impl World {
         (vec_from_glam(rb.linvel()), vec_from_glam(rb.angvel()))
     }
 
+    /// The object's collision shape, in the object frame, with the object's pose in the
+    /// world (for tactile synthesis).
+    pub fn object_geometry(&self, object: usize) -> (&dyn parry3d::shape::Shape, Pose) {
+        let c = &self.pw.colliders[self.objects[object].1];
+        (c.shape(), *c.position())
+    }
+
+    /// Pose of a hand body in the world as Rapier has it, `f32` (for tactile synthesis).
+    pub fn body_pose_f32(&self, body: usize) -> Pose {
+        *self.pw.bodies[self.hand.bodies[body]].position()
+    }
+
     /// Object mass, kg.
     pub fn object_mass(&self, object: usize) -> f64 {
         self.pw.bodies[self.objects[object].0].mass() as f64

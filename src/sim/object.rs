@@ -34,6 +34,14 @@ pub enum ObjectShape {
         /// Points, m.
         points: Vec<Point3<f64>>,
     },
+    /// A closed, consistently oriented triangle mesh used as is (not its hull); its mass
+    /// properties are those of the solid it encloses.
+    TriMesh {
+        /// Vertices, m.
+        vertices: Vec<Point3<f64>>,
+        /// Triangles (indices into `vertices`), outward facing.
+        triangles: Vec<[u32; 3]>,
+    },
 }
 
 impl ObjectShape {
@@ -75,6 +83,15 @@ impl ObjectShape {
                     None => 0.0,
                 }
             }
+            ObjectShape::TriMesh {
+                vertices,
+                triangles,
+            } => Geometry::ConvexMesh {
+                vertices: vertices.clone(),
+                triangles: triangles.clone(),
+                source: Default::default(),
+            }
+            .volume(),
         }
     }
 
@@ -105,6 +122,21 @@ impl ObjectShape {
                 let pts: Vec<_> = points.iter().map(crate::convert::point_to_glam).collect();
                 (
                     ColliderBuilder::convex_hull(&pts).expect("validated"),
+                    Isometry3::identity(),
+                )
+            }
+            ObjectShape::TriMesh {
+                vertices,
+                triangles,
+            } => {
+                let pts: Vec<_> = vertices.iter().map(crate::convert::point_to_glam).collect();
+                (
+                    ColliderBuilder::trimesh_with_flags(
+                        pts,
+                        triangles.clone(),
+                        rapier3d::prelude::TriMeshFlags::ORIENTED,
+                    )
+                    .expect("validated"),
                     Isometry3::identity(),
                 )
             }
@@ -191,6 +223,19 @@ impl ObjectSpec {
                     .iter()
                     .all(|p| p.coords.iter().all(|v| v.is_finite()))
                     && crate::model::hull_volume_ok(points)
+            }
+            ObjectShape::TriMesh {
+                vertices,
+                triangles,
+            } => {
+                vertices
+                    .iter()
+                    .all(|p| p.coords.iter().all(|v| v.is_finite()))
+                    && triangles.len() >= 4
+                    && triangles
+                        .iter()
+                        .all(|t| t.iter().all(|i| (*i as usize) < vertices.len()))
+                    && self.shape.volume() > 0.0
             }
         };
         if !dims_ok {

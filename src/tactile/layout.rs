@@ -155,7 +155,7 @@ mod tests {
         TaxelGrid {
             rows,
             cols,
-            skin_thickness: 0.002,
+            ..Default::default()
         }
     }
 

@@ -1,6 +1,97 @@
-//! Tactile sensing: taxel layouts on the fingertip pads (more to come: synthesis from
-//! Parry queries and the sensor model).
+//! Tactile sensing: taxel layouts on the fingertip pads, maps synthesised from the
+//! physics, and the sensor model that corrupts them.
 
 mod layout;
+mod sensor;
+mod synthesis;
 
 pub use layout::{Taxel, TaxelLayout};
+pub use sensor::{PadSensor, Reading, SensorModel, pad_seed};
+pub use synthesis::{PadGeometry, PadLoad, PadMap, Synthesizer};
+
+use crate::model::HandModel;
+use crate::sim::{GroundTruth, World};
+
+/// Synthesis plus one sensor per pad: the whole tactile layer of a trial.
+#[derive(Debug)]
+pub struct TactileSystem {
+    /// The synthesiser (pads, layouts).
+    pub synth: Synthesizer,
+    sensors: Vec<PadSensor>,
+    truth: Vec<PadMap>,
+    readings: Vec<Reading>,
+}
+
+impl TactileSystem {
+    /// One sensor per pad of `hand`, all with `model`; pad `i` draws from the stream
+    /// [`pad_seed`]`(seed, i)`.
+    pub fn new(hand: &HandModel, model: &SensorModel, seed: u64) -> Result<Self, String> {
+        Self::with_models(hand, &vec![model.clone(); hand.pads.len()], seed)
+    }
+
+    /// One model per pad.
+    pub fn with_models(
+        hand: &HandModel,
+        models: &[SensorModel],
+        seed: u64,
+    ) -> Result<Self, String> {
+        let synth = Synthesizer::new(hand);
+        if models.len() != synth.pads.len() {
+            return Err(format!(
+                "expected {} sensor models, got {}",
+                synth.pads.len(),
+                models.len()
+            ));
+        }
+        let mut sensors = Vec::new();
+        for (i, (p, m)) in synth.pads.iter().zip(models).enumerate() {
+            m.validate().map_err(|e| format!("pad '{}': {e}", p.name))?;
+            sensors.push(PadSensor::new(
+                m,
+                p.layout.rows,
+                p.layout.cols,
+                p.grid.three_axis,
+                pad_seed(seed, i),
+            ));
+        }
+        let truth = synth.empty_maps();
+        let readings = synth
+            .pads
+            .iter()
+            .map(|p| Reading::zeros(p.layout.len(), p.grid.three_axis))
+            .collect();
+        Ok(TactileSystem {
+            synth,
+            sensors,
+            truth,
+            readings,
+        })
+    }
+
+    /// One physics step: synthesise the true maps from the world's contacts and advance
+    /// every sensor. Returns whether the sensors took a new sample.
+    pub fn step(&mut self, world: &World, truth: &GroundTruth) -> bool {
+        self.synth.synthesize(world, truth, &mut self.truth);
+        let dt = world.dt();
+        let mut sampled = false;
+        for (i, s) in self.sensors.iter_mut().enumerate() {
+            sampled |= s.step(&self.truth[i], dt, &mut self.readings[i]);
+        }
+        sampled
+    }
+
+    /// The sensors' current readings (what estimators and controllers may use).
+    pub fn readings(&self) -> &[Reading] {
+        &self.readings
+    }
+
+    /// The true maps of the last step (for metrics and plots only).
+    pub fn true_maps(&self) -> &[PadMap] {
+        &self.truth
+    }
+
+    /// The sensor of pad `i` (to inject faults).
+    pub fn sensor_mut(&mut self, i: usize) -> &mut PadSensor {
+        &mut self.sensors[i]
+    }
+}

@@ -1,0 +1,351 @@
+//! Contact features from what the sensors report and the kinematics: normal force, centre
+//! of pressure, shear, contact normal, friction margin and slip indicator (lesson §2–3).
+//!
+//! Knows nothing of ground truth: the inputs are [`Reading`]s and pad poses computed from
+//! measured joint angles. Never produces NaN: zero pressure is "no contact".
+
+use crate::model::PadShape;
+use crate::tactile::{PadGeometry, Reading, TaxelLayout};
+use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
+
+/// Estimator settings.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EstimatorConfig {
+    /// Friction coefficient assumed by the estimator (the robot's belief, not the truth;
+    /// default 0.8).
+    pub mu: f64,
+    /// Normal force above which contact starts, N (default 0.05).
+    pub contact_on: f64,
+    /// Normal force below which contact ends, N (default 0.02; hysteresis).
+    pub contact_off: f64,
+    /// Pressures at or below this are ignored, Pa (default 0; set ~3 noise σ with noise).
+    pub pressure_threshold: f64,
+    /// A taxel reading exactly 0 while at least 3 of its 4 neighbours read above the
+    /// threshold, this many samples in a row, is declared dead and replaced by the mean of
+    /// its live neighbours (default 25; 0 disables detection).
+    pub dead_after: u32,
+}
+
+impl Default for EstimatorConfig {
+    fn default() -> Self {
+        EstimatorConfig {
+            mu: 0.8,
+            contact_on: 0.05,
+            contact_off: 0.02,
+            pressure_threshold: 0.0,
+            dead_after: 25,
+        }
+    }
+}
+
+impl EstimatorConfig {
+    /// Checks every value.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.mu.is_finite() && self.mu > 0.0) {
+            return Err(format!("mu: expected a finite value > 0, got {}", self.mu));
+        }
+        if !(self.contact_off >= 0.0
+            && self.contact_on >= self.contact_off
+            && self.contact_on.is_finite())
+        {
+            return Err(format!(
+                "contact thresholds: expected 0 <= contact_off <= contact_on, got {} and {}",
+                self.contact_off, self.contact_on
+            ));
+        }
+        if !(self.pressure_threshold.is_finite() && self.pressure_threshold >= 0.0) {
+            return Err("pressure_threshold: expected a finite value >= 0".into());
+        }
+        Ok(())
+    }
+}
+
+/// The features of one pad's contact. Vectors and points are in the frame of the pad pose
+/// given to [`PadEstimator::update`] (the palm frame when fed from FK).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactEstimate {
+    /// Contact flag (threshold with hysteresis).
+    pub in_contact: bool,
+    /// Normal force `F_n = Σ σ a`, N.
+    pub f_n: f64,
+    /// Centre of pressure.
+    pub cop: Point3<f64>,
+    /// Centre of pressure in the pad frame.
+    pub cop_pad: Point3<f64>,
+    /// Outward pad normal at the centre of pressure (unit).
+    pub normal: Vector3<f64>,
+    /// Tangential force on the pad, N.
+    pub f_t: Vector3<f64>,
+    /// Friction margin `γ = μ F_n − |f_t|`, N (0 without contact).
+    pub gamma: f64,
+    /// Slip indicator `h = |f_t| / (μ F_n) − 1` (−1 without load).
+    pub h: f64,
+    /// Taxels above the threshold.
+    pub lit: usize,
+}
+
+impl Default for ContactEstimate {
+    fn default() -> Self {
+        ContactEstimate {
+            in_contact: false,
+            f_n: 0.0,
+            cop: Point3::origin(),
+            cop_pad: Point3::origin(),
+            normal: Vector3::z(),
+            f_t: Vector3::zeros(),
+            gamma: 0.0,
+            h: -1.0,
+            lit: 0,
+        }
+    }
+}
+
+/// Friction margin `γ = μ F_n − |f_t|` (lesson §1).
+pub fn friction_margin(mu: f64, f_n: f64, f_t_norm: f64) -> f64 {
+    mu * f_n - f_t_norm
+}
+
+/// Slip indicator `h = |f_t| / (μ F_n) − 1` (lesson §3); −1 when there is no load at all,
+/// and a large positive value (1e6) for shear without normal force.
+pub fn slip_indicator(mu: f64, f_n: f64, f_t_norm: f64) -> f64 {
+    let cap = mu * f_n;
+    if cap > 0.0 {
+        f_t_norm / cap - 1.0
+    } else if f_t_norm > 0.0 {
+        1e6
+    } else {
+        -1.0
+    }
+}
+
+/// `F_n = Σ w_k a_k` and the centre of pressure `Σ w_k a_k p_k / F_n` (lesson §2), the
+/// minimiser of `Σ w_k a_k |p − p_k|²` (Problem 1). `None` when the total weight is 0.
+pub fn centre_of_pressure(weights: &[f64], layout: &TaxelLayout) -> Option<(f64, Point3<f64>)> {
+    let mut f = 0.0;
+    let mut m = Vector3::zeros();
+    for (w, t) in weights.iter().zip(&layout.taxels) {
+        let wa = w * t.area;
+        f += wa;
+        m += t.position.coords * wa;
+    }
+    (f > 0.0).then(|| (f, Point3::from(m / f)))
+}
+
+/// Outward surface normal of a pad shape near a point of the pad frame.
+pub fn pad_normal(shape: &PadShape, p: &Point3<f64>) -> Vector3<f64> {
+    match shape {
+        PadShape::SphereCap { .. } => p.coords.try_normalize(1e-9).unwrap_or(Vector3::z()),
+        PadShape::CylinderPatch { .. } => Vector3::new(0.0, p.y, p.z)
+            .try_normalize(1e-9)
+            .unwrap_or(Vector3::z()),
+        PadShape::Flat { .. } => Vector3::z(),
+    }
+}
+
+/// The estimator of one pad, with its state (contact flag, rest centre of pressure, dead
+/// taxel detection).
+#[derive(Clone, Debug)]
+pub struct PadEstimator {
+    cfg: EstimatorConfig,
+    layout: TaxelLayout,
+    shape: PadShape,
+    three_axis: bool,
+    shear_stiffness: f64,
+    in_contact: bool,
+    c_rest: Option<Point3<f64>>,
+    zero_run: Vec<u32>,
+    dead: Vec<bool>,
+    weights: Vec<f64>,
+}
+
+impl PadEstimator {
+    /// For a pad (its layout, shape and skin are the robot designer's knowledge).
+    pub fn new(pad: &PadGeometry, cfg: &EstimatorConfig) -> Self {
+        let n = pad.layout.len();
+        PadEstimator {
+            cfg: cfg.clone(),
+            layout: pad.layout.clone(),
+            shape: pad.shape.clone(),
+            three_axis: pad.grid.three_axis,
+            shear_stiffness: pad.grid.shear_stiffness,
+            in_contact: false,
+            c_rest: None,
+            zero_run: vec![0; n],
+            dead: vec![false; n],
+            weights: vec![0.0; n],
+        }
+    }
+
+    /// Taxels currently believed dead.
+    pub fn dead_taxels(&self) -> Vec<usize> {
+        (0..self.dead.len()).filter(|k| self.dead[*k]).collect()
+    }
+
+    /// The rest centre of pressure (pad frame), calibrated at the first contact sample.
+    pub fn rest_cop(&self) -> Option<Point3<f64>> {
+        self.c_rest
+    }
+
+    /// Features from one reading, with the pad pose (pad frame → output frame).
+    pub fn update(&mut self, reading: &Reading, pad_pose: &Isometry3<f64>) -> ContactEstimate {
+        let p = reading.pressure();
+        let n = self.layout.len().min(p.len());
+        let (rows, cols) = (self.layout.rows, self.layout.cols);
+        let thr = self.cfg.pressure_threshold;
+        let clean = |v: f64| if v.is_finite() && v > thr { v } else { 0.0 };
+        // Dead-taxel detection and repair.
+        for k in 0..n {
+            self.weights[k] = clean(p[k]);
+        }
+        let neighbours = |k: usize| {
+            let (i, j) = (k / cols, k % cols);
+            let mut out = [usize::MAX; 4];
+            if i > 0 {
+                out[0] = k - cols;
+            }
+            if i + 1 < rows {
+                out[1] = k + cols;
+            }
+            if j > 0 {
+                out[2] = k - 1;
+            }
+            if j + 1 < cols {
+                out[3] = k + 1;
+            }
+            out
+        };
+        if self.cfg.dead_after > 0 {
+            for k in 0..n {
+                if self.dead[k] {
+                    continue;
+                }
+                let lit = neighbours(k)
+                    .iter()
+                    .filter(|&&m| m != usize::MAX && self.weights[m] > 0.0)
+                    .count();
+                if p[k] == 0.0 && lit >= 3 {
+                    self.zero_run[k] += 1;
+                    if self.zero_run[k] >= self.cfg.dead_after {
+                        self.dead[k] = true;
+                    }
+                } else {
+                    self.zero_run[k] = 0;
+                }
+            }
+            for k in 0..n {
+                if self.dead[k] {
+                    let (mut s, mut c) = (0.0, 0);
+                    for m in neighbours(k) {
+                        if m != usize::MAX && !self.dead[m] {
+                            s += self.weights[m];
+                            c += 1;
+                        }
+                    }
+                    self.weights[k] = if c > 0 { s / c as f64 } else { 0.0 };
+                }
+            }
+        }
+        let lit = self.weights[..n].iter().filter(|w| **w > 0.0).count();
+        let Some((f_n, cop_pad)) = centre_of_pressure(&self.weights[..n], &self.layout) else {
+            self.in_contact = false;
+            self.c_rest = None;
+            return ContactEstimate {
+                cop: pad_pose * Point3::origin(),
+                normal: pad_pose * Vector3::z(),
+                ..Default::default()
+            };
+        };
+        let was = self.in_contact;
+        self.in_contact = if was {
+            f_n > self.cfg.contact_off
+        } else {
+            f_n >= self.cfg.contact_on
+        };
+        let normal_pad = pad_normal(&self.shape, &cop_pad);
+        let proj = Matrix3::identity() - normal_pad * normal_pad.transpose();
+        let f_t_pad = if !self.in_contact {
+            self.c_rest = None;
+            Vector3::zeros()
+        } else if self.three_axis {
+            let mut t = Vector3::zeros();
+            for (k, s) in reading.shear().iter().enumerate().take(n) {
+                if self.weights[k] > 0.0 && s.iter().all(|v| v.is_finite()) {
+                    t += s * self.layout.taxels[k].area;
+                }
+            }
+            proj * t
+        } else {
+            let rest = *self.c_rest.get_or_insert(cop_pad);
+            proj * ((cop_pad - rest) * self.shear_stiffness)
+        };
+        let ft = f_t_pad.norm();
+        let (gamma, h) = if self.in_contact {
+            (
+                friction_margin(self.cfg.mu, f_n, ft),
+                slip_indicator(self.cfg.mu, f_n, ft),
+            )
+        } else {
+            (0.0, -1.0)
+        };
+        ContactEstimate {
+            in_contact: self.in_contact,
+            f_n,
+            cop: pad_pose * cop_pad,
+            cop_pad,
+            normal: pad_pose * normal_pad,
+            f_t: pad_pose * f_t_pad,
+            gamma,
+            h,
+            lit,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::TaxelGrid;
+    use crate::tactile::Taxel;
+
+    #[test]
+    fn problem_4_friction_margin_and_slip_indicator() {
+        // F_n = 5 N, |f_t| = 2 N, mu = 0.5 -> gamma = 0.5 N, h = -0.2: inside the cone.
+        assert!((friction_margin(0.5, 5.0, 2.0) - 0.5).abs() < 1e-15);
+        assert!((slip_indicator(0.5, 5.0, 2.0) + 0.2).abs() < 1e-15);
+        assert_eq!(slip_indicator(0.5, 0.0, 0.0), -1.0);
+        assert!(slip_indicator(0.5, 0.0, 1.0) > 0.0);
+    }
+
+    #[test]
+    fn problem_1_centre_of_pressure_minimises_the_weighted_squared_distance() {
+        let layout = TaxelLayout::new(
+            &PadShape::SphereCap {
+                radius: 0.012,
+                half_angle: 0.6,
+            },
+            &TaxelGrid::default(),
+        );
+        // Arbitrary non-negative weights.
+        let w: Vec<f64> = (0..64).map(|k| ((k * 37 % 11) as f64).powi(2)).collect();
+        let (f, c) = centre_of_pressure(&w, &layout).unwrap();
+        let e = |p: &Point3<f64>| -> f64 {
+            w.iter()
+                .zip(&layout.taxels)
+                .map(|(w, t): (&f64, &Taxel)| w * t.area * (p - t.position).norm_squared())
+                .sum()
+        };
+        // Gradient 2 (F p - sum w a p_k) vanishes at c, by central differences.
+        let h = 1e-7;
+        for axis in 0..3 {
+            let mut d = Vector3::zeros();
+            d[axis] = h;
+            let g = (e(&(c + d)) - e(&(c - d))) / (2.0 * h);
+            assert!(g.abs() < 1e-9 * f, "gradient along {axis}: {g}");
+        }
+        // And any other point is worse.
+        for dp in [Vector3::new(1e-3, 0.0, 0.0), Vector3::new(0.0, -2e-3, 1e-3)] {
+            assert!(e(&(c + dp)) > e(&c));
+        }
+        assert!(centre_of_pressure(&vec![0.0; 64], &layout).is_none());
+    }
+}

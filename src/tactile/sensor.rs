@@ -1,0 +1,387 @@
+//! The sensor model: what a real taxel array does to the true map. Every part is
+//! switchable (its default is "off"); every random draw comes from the pad's own stream.
+//!
+//! Order per physics step: first-order lag (the skin and front-end filter) → per-taxel gain
+//! mismatch → spatial crosstalk → bias drift (random walk) + Gaussian noise → dead and stuck
+//! taxels → ADC quantisation and saturation → sampling at `rate_divisor` → latency. The same
+//! chain applies to each shear component of 3-axis pads (ADC range symmetric).
+
+use super::PadMap;
+
+/// What a pad's sensor reports: the corrupted map. Only a [`PadSensor`] (or recorded data,
+/// through [`Reading::from_recorded`]) makes one, so the estimators cannot be handed the
+/// true map by mistake.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Reading {
+    map: PadMap,
+}
+
+impl Reading {
+    /// An all-zero reading for `n` taxels.
+    pub fn zeros(n: usize, three_axis: bool) -> Self {
+        Reading {
+            map: PadMap::zeros(n, three_axis),
+        }
+    }
+
+    /// Wraps recorded sensor data (pressures in Pa, tangential tractions in the pad frame,
+    /// Pa, empty for pressure-only pads), e.g. from a real sensor or a log.
+    pub fn from_recorded(pressure: Vec<f64>, shear: Vec<Vector3<f64>>) -> Self {
+        Reading {
+            map: PadMap { pressure, shear },
+        }
+    }
+
+    /// Pressure per taxel, Pa.
+    pub fn pressure(&self) -> &[f64] {
+        &self.map.pressure
+    }
+
+    /// Tangential traction per taxel, pad frame, Pa (empty for pressure-only pads).
+    pub fn shear(&self) -> &[Vector3<f64>] {
+        &self.map.shear
+    }
+}
+use nalgebra::Vector3;
+use rand::{RngExt, SeedableRng, rngs::StdRng};
+use rand_distr::{Distribution, Normal};
+
+/// Parameters of the sensor model, physical units. `Default` is an ideal sensor.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SensorModel {
+    /// Relative standard deviation of the per-taxel gain (drawn once per trial; default 0).
+    pub gain_std: f64,
+    /// Standard deviation of the additive white noise, Pa (default 0).
+    pub noise_std: f64,
+    /// Bias drift: standard deviation of the random walk after 1 s, Pa/√s (default 0).
+    pub drift_std: f64,
+    /// Fraction of each taxel's signal leaking into each of its 4 neighbours (default 0;
+    /// the taxel keeps `1 − 4 c` of its own, so the total is conserved in the interior).
+    pub crosstalk: f64,
+    /// ADC resolution in bits (default `None`: no quantisation, no saturation).
+    pub adc_bits: Option<u32>,
+    /// ADC full scale, Pa (default 1e6): readings saturate at `[0, full_scale]`.
+    pub full_scale: f64,
+    /// Fraction of taxels that are dead (read 0), drawn once per trial (default 0).
+    pub dead_fraction: f64,
+    /// Explicitly dead taxels, by index (default none).
+    pub dead_taxels: Vec<usize>,
+    /// Fraction of taxels stuck at `stuck_value`, drawn once per trial (default 0).
+    pub stuck_fraction: f64,
+    /// The value stuck taxels read, Pa (default 0).
+    pub stuck_value: f64,
+    /// The sensor samples every `rate_divisor` physics steps and holds in between (default 1).
+    pub rate_divisor: usize,
+    /// Latency in samples (default 0).
+    pub latency: usize,
+    /// Time constant of the first-order lag, s (default 0: none).
+    pub lag_tau: f64,
+}
+
+impl Default for SensorModel {
+    fn default() -> Self {
+        SensorModel {
+            gain_std: 0.0,
+            noise_std: 0.0,
+            drift_std: 0.0,
+            crosstalk: 0.0,
+            adc_bits: None,
+            full_scale: 1e6,
+            dead_fraction: 0.0,
+            dead_taxels: Vec::new(),
+            stuck_fraction: 0.0,
+            stuck_value: 0.0,
+            rate_divisor: 1,
+            latency: 0,
+            lag_tau: 0.0,
+        }
+    }
+}
+
+impl SensorModel {
+    /// Checks every value; the message names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        let nonneg = |v: f64, f: &str| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(format!("{f}: expected a finite value >= 0, got {v}"))
+            }
+        };
+        nonneg(self.gain_std, "gain_std")?;
+        nonneg(self.noise_std, "noise_std")?;
+        nonneg(self.drift_std, "drift_std")?;
+        nonneg(self.lag_tau, "lag_tau")?;
+        nonneg(self.stuck_value, "stuck_value")?;
+        if !(0.0..=0.25).contains(&self.crosstalk) {
+            return Err(format!(
+                "crosstalk: expected 0..=0.25, got {}",
+                self.crosstalk
+            ));
+        }
+        for (f, v) in [
+            ("dead_fraction", self.dead_fraction),
+            ("stuck_fraction", self.stuck_fraction),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                return Err(format!("{f}: expected 0..=1, got {v}"));
+            }
+        }
+        if !(self.full_scale.is_finite() && self.full_scale > 0.0) {
+            return Err(format!(
+                "full_scale: expected a finite value > 0, got {}",
+                self.full_scale
+            ));
+        }
+        if let Some(b) = self.adc_bits
+            && !(1..=32).contains(&b)
+        {
+            return Err(format!("adc_bits: expected 1..=32, got {b}"));
+        }
+        if self.rate_divisor == 0 {
+            return Err("rate_divisor: expected >= 1".into());
+        }
+        if self.latency > 10_000 {
+            return Err(format!(
+                "latency: expected <= 10000 samples, got {}",
+                self.latency
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Derives the seed of pad `pad`'s stream from the trial seed (SplitMix64 of both): a pure
+/// function, so one pad's draws never depend on another's configuration.
+pub fn pad_seed(trial_seed: u64, pad: usize) -> u64 {
+    let mut z = trial_seed ^ (0x9E37_79B9_7F4A_7C15u64.wrapping_mul(pad as u64 + 1));
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+enum Fault {
+    None,
+    Dead,
+    Stuck,
+}
+
+/// The sensor of one pad: its model, its random stream and its state.
+#[derive(Debug)]
+pub struct PadSensor {
+    model: SensorModel,
+    rows: usize,
+    cols: usize,
+    channels: usize,
+    rng: StdRng,
+    gains: Vec<f64>,
+    faults: Vec<Fault>,
+    /// Per channel-major value: [pressure..., shear x..., shear y..., shear z...].
+    lagged: Vec<f64>,
+    bias: Vec<f64>,
+    work: Vec<f64>,
+    scratch: Vec<f64>,
+    /// Ring of `latency + 1` sampled frames.
+    ring: Vec<Vec<f64>>,
+    head: usize,
+    steps: u64,
+    samples: u64,
+    started: bool,
+}
+
+impl PadSensor {
+    /// A sensor for a `rows × cols` pad (with 3 shear channels when `three_axis`), its
+    /// stream seeded by `seed` (use [`pad_seed`]).
+    pub fn new(model: &SensorModel, rows: usize, cols: usize, three_axis: bool, seed: u64) -> Self {
+        let n = rows * cols;
+        let channels = if three_axis { 4 } else { 1 };
+        let mut rng = StdRng::seed_from_u64(seed);
+        // Per-trial draws, in a fixed order: gains, then faults.
+        let gains = if model.gain_std > 0.0 {
+            let d = Normal::new(1.0, model.gain_std).expect("validated");
+            (0..n).map(|_| d.sample(&mut rng)).collect()
+        } else {
+            vec![1.0; n]
+        };
+        let mut faults = vec![Fault::None; n];
+        for k in 0..n {
+            let u: f64 = rng.random();
+            if u < model.dead_fraction {
+                faults[k] = Fault::Dead;
+            } else if u < model.dead_fraction + model.stuck_fraction {
+                faults[k] = Fault::Stuck;
+            }
+        }
+        for &k in &model.dead_taxels {
+            if k < n {
+                faults[k] = Fault::Dead;
+            }
+        }
+        let m = n * channels;
+        PadSensor {
+            model: model.clone(),
+            rows,
+            cols,
+            channels,
+            rng,
+            gains,
+            faults,
+            lagged: vec![0.0; m],
+            bias: vec![0.0; m],
+            work: vec![0.0; m],
+            scratch: vec![0.0; n],
+            ring: vec![vec![0.0; m]; model.latency + 1],
+            head: 0,
+            steps: 0,
+            samples: 0,
+            started: false,
+        }
+    }
+
+    /// Number of taxels.
+    pub fn len(&self) -> usize {
+        self.rows * self.cols
+    }
+
+    /// Whether the pad has no taxels.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Indices of the taxels that are dead in this trial.
+    pub fn dead_taxels(&self) -> Vec<usize> {
+        (0..self.len())
+            .filter(|k| self.faults[*k] == Fault::Dead)
+            .collect()
+    }
+
+    /// Turns more taxels dead from now on (a fault injected mid-trial).
+    pub fn kill_taxels(&mut self, taxels: &[usize]) {
+        for &k in taxels {
+            if k < self.faults.len() {
+                self.faults[k] = Fault::Dead;
+            }
+        }
+    }
+
+    /// Changes the noise level from now on (e.g. a noise burst), Pa.
+    pub fn set_noise_std(&mut self, noise_std: f64) {
+        self.model.noise_std = noise_std.max(0.0);
+    }
+
+    /// Advances one physics step of length `dt` with the true map; writes the reading into
+    /// `out` and returns whether a new sample was taken this step.
+    pub fn step(&mut self, truth: &PadMap, dt: f64, out: &mut Reading) -> bool {
+        let n = self.len();
+        let m = &self.model;
+        // Lag, at the physics rate.
+        let alpha = if m.lag_tau > 0.0 {
+            dt / (m.lag_tau + dt)
+        } else {
+            1.0
+        };
+        for c in 0..self.channels {
+            for k in 0..n {
+                let x = channel(truth, c, k);
+                let y = &mut self.lagged[c * n + k];
+                *y = if self.started {
+                    *y + alpha * (x - *y)
+                } else {
+                    x
+                };
+            }
+        }
+        self.started = true;
+        self.steps += 1;
+        if !(self.steps - 1).is_multiple_of(m.rate_divisor as u64) {
+            self.emit(out);
+            return false;
+        }
+        let dt_sample = dt * m.rate_divisor as f64;
+        let noise = Normal::new(0.0, m.noise_std.max(0.0)).expect("finite");
+        let drift = Normal::new(0.0, m.drift_std * dt_sample.sqrt()).expect("finite");
+        for c in 0..self.channels {
+            let base = c * n;
+            for k in 0..n {
+                self.scratch[k] = self.lagged[base + k] * self.gains[k];
+            }
+            // Crosstalk with the 4-neighbours.
+            for i in 0..self.rows {
+                for j in 0..self.cols {
+                    let k = i * self.cols + j;
+                    let mut v = self.scratch[k];
+                    if m.crosstalk > 0.0 {
+                        let mut leak = 0.0;
+                        let mut own = 1.0;
+                        for (di, dj) in [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)] {
+                            let (ni, nj) = (i as i64 + di, j as i64 + dj);
+                            if ni >= 0
+                                && nj >= 0
+                                && (ni as usize) < self.rows
+                                && (nj as usize) < self.cols
+                            {
+                                leak += self.scratch[ni as usize * self.cols + nj as usize];
+                                own -= m.crosstalk;
+                            }
+                        }
+                        v = own * v + m.crosstalk * leak;
+                    }
+                    if m.drift_std > 0.0 {
+                        self.bias[base + k] += drift.sample(&mut self.rng);
+                    }
+                    v += self.bias[base + k];
+                    if m.noise_std > 0.0 {
+                        v += noise.sample(&mut self.rng);
+                    }
+                    v = match self.faults[k] {
+                        Fault::None => v,
+                        Fault::Dead => 0.0,
+                        Fault::Stuck => {
+                            if c == 0 {
+                                m.stuck_value
+                            } else {
+                                0.0
+                            }
+                        }
+                    };
+                    if let Some(bits) = m.adc_bits {
+                        let lo = if c == 0 { 0.0 } else { -m.full_scale };
+                        let levels = ((1u64 << bits.min(32)) - 1) as f64;
+                        let step = (m.full_scale - lo) / levels;
+                        v = ((v.clamp(lo, m.full_scale) - lo) / step).round() * step + lo;
+                    }
+                    self.work[base + k] = v;
+                }
+            }
+        }
+        // Latency: write the new sample into the ring, emit the oldest.
+        self.head = (self.head + 1) % self.ring.len();
+        self.ring[self.head].copy_from_slice(&self.work);
+        self.samples += 1;
+        self.emit(out);
+        true
+    }
+
+    fn emit(&self, out: &mut Reading) {
+        let out = &mut out.map;
+        let n = self.len();
+        let len = self.ring.len();
+        // Until `latency` samples exist, the output is the first sample's predecessor (0).
+        let frame = &self.ring[(self.head + 1) % len];
+        out.pressure[..n].copy_from_slice(&frame[..n]);
+        for (k, s) in out.shear.iter_mut().enumerate() {
+            if self.channels == 4 {
+                *s = Vector3::new(frame[n + k], frame[2 * n + k], frame[3 * n + k]);
+            }
+        }
+    }
+}
+
+#[inline]
+fn channel(map: &PadMap, c: usize, k: usize) -> f64 {
+    match c {
+        0 => map.pressure[k],
+        _ => map.shear.get(k).map(|s| s[c - 1]).unwrap_or(0.0),
+    }
+}

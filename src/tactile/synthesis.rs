@@ -1,0 +1,313 @@
+//! Taxel maps from the physics: Parry point queries shape the map, the solver's pad force
+//! sets its magnitude.
+//!
+//! Per pad and tick:
+//! 1. pads with no solver contact are skipped (their map is zero);
+//! 2. the signed distance `d_k` from each taxel to the nearest touching object surface
+//!    (`project_local_point` in the object's frame; negative inside);
+//! 3. an elastic-foundation skin `σ_k = k_skin · max(0, δ − d_k)`, `k_skin = E / t`, with
+//!    the one indentation `δ` for which `Σ σ_k a_k` equals the solver's normal force on the
+//!    pad (piecewise linear and increasing in δ: solved exactly after sorting `d_k`);
+//! 4. shear: on a 3-axis pad each taxel reports the traction `σ_k f_t / F_n` (so
+//!    `Σ τ_k a_k = f_t`); on a pressure-only pad the pattern is sampled at `p_k − s` with
+//!    `s = P_T f_t / K_s`, which displaces the centre of pressure by `s` (the lesson's model).
+//!
+//! Forces are those the object exerts **on the pad** (the sensor's convention).
+
+use super::{Taxel, TaxelLayout};
+use crate::convert::*;
+use crate::model::{HandModel, PadShape, TaxelGrid};
+use crate::sim::{GroundTruth, Other, World};
+use nalgebra::{Isometry3, Vector3};
+use parry3d::math::{Pose, Vector};
+
+/// The true (noise-free) map of one pad.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PadMap {
+    /// Normal pressure per taxel, Pa.
+    pub pressure: Vec<f64>,
+    /// Tangential traction per taxel in the pad frame, Pa (3-axis pads; empty otherwise).
+    pub shear: Vec<Vector3<f64>>,
+}
+
+impl PadMap {
+    /// A zero map for `n` taxels.
+    pub fn zeros(n: usize, three_axis: bool) -> Self {
+        PadMap {
+            pressure: vec![0.0; n],
+            shear: if three_axis {
+                vec![Vector3::zeros(); n]
+            } else {
+                Vec::new()
+            },
+        }
+    }
+
+    fn clear(&mut self) {
+        self.pressure.iter_mut().for_each(|p| *p = 0.0);
+        self.shear.iter_mut().for_each(|s| *s = Vector3::zeros());
+    }
+}
+
+/// What the synthesis knows of one pad.
+#[derive(Clone, Debug)]
+pub struct PadGeometry {
+    /// Pad name.
+    pub name: String,
+    /// Body carrying the pad.
+    pub body: usize,
+    /// Collision shapes of the pad link (contacts on them are pad contacts).
+    pub shapes: Vec<usize>,
+    /// Pad frame in the body frame.
+    pub pose_in_body: Isometry3<f64>,
+    /// Surface shape.
+    pub shape: PadShape,
+    /// Grid and skin.
+    pub grid: TaxelGrid,
+    /// Taxels in the pad frame.
+    pub layout: TaxelLayout,
+}
+
+impl PadGeometry {
+    /// The pads of a hand.
+    pub fn of_hand(hand: &HandModel) -> Vec<PadGeometry> {
+        hand.pads
+            .iter()
+            .map(|p| PadGeometry {
+                name: p.name.clone(),
+                body: p.body,
+                shapes: p.shape_indices.clone(),
+                pose_in_body: p.pose_in_body,
+                shape: p.shape.clone(),
+                grid: p.taxels,
+                layout: TaxelLayout::new(&p.shape, &p.taxels),
+            })
+            .collect()
+    }
+
+    /// Skin foundation stiffness `E / t`, Pa/m.
+    pub fn skin_stiffness(&self) -> f64 {
+        self.grid.modulus / self.grid.skin_thickness
+    }
+}
+
+/// The physical contact load on one pad, as the synthesis uses it.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PadLoad {
+    /// Normal force on the pad, N (≥ 0).
+    pub normal_force: f64,
+    /// Tangential force on the pad, pad frame, N.
+    pub tangential_force: Vector3<f64>,
+}
+
+/// Turns ground truth into taxel maps. Holds scratch buffers: no allocation per tick.
+#[derive(Clone, Debug)]
+pub struct Synthesizer {
+    /// The pads, in model order.
+    pub pads: Vec<PadGeometry>,
+    taxels_f32: Vec<Vec<Vector>>,
+    dist: Vec<f64>,
+    order: Vec<(f64, f64)>,
+    objects: Vec<usize>,
+}
+
+impl Synthesizer {
+    /// For the pads of `hand`.
+    pub fn new(hand: &HandModel) -> Self {
+        Self::from_pads(PadGeometry::of_hand(hand))
+    }
+
+    /// For explicit pads.
+    pub fn from_pads(pads: Vec<PadGeometry>) -> Self {
+        let taxels_f32 = pads
+            .iter()
+            .map(|p| {
+                p.layout
+                    .taxels
+                    .iter()
+                    .map(|t| point_to_glam(&t.position))
+                    .collect()
+            })
+            .collect();
+        let n = pads.iter().map(|p| p.layout.len()).max().unwrap_or(0);
+        Synthesizer {
+            pads,
+            taxels_f32,
+            dist: Vec::with_capacity(n),
+            order: Vec::with_capacity(n),
+            objects: Vec::with_capacity(4),
+        }
+    }
+
+    /// Empty maps, one per pad.
+    pub fn empty_maps(&self) -> Vec<PadMap> {
+        self.pads
+            .iter()
+            .map(|p| PadMap::zeros(p.layout.len(), p.grid.three_axis))
+            .collect()
+    }
+
+    /// The loads on every pad, from ground truth, in each pad's frame.
+    pub fn loads(&self, world: &World, truth: &GroundTruth, out: &mut Vec<PadLoad>) {
+        out.clear();
+        for (pi, pad) in self.pads.iter().enumerate() {
+            let pc = &truth.pads[pi].contact;
+            if !truth.pads[pi].in_contact || pc.normal_force <= 0.0 {
+                out.push(PadLoad::default());
+                continue;
+            }
+            let pose = world.body_pose(pad.body) * pad.pose_in_body;
+            // The force on the pad is minus the force on the object.
+            let ft_world = -pc.tangential_force;
+            out.push(PadLoad {
+                normal_force: pc.normal_force,
+                tangential_force: pose.inverse_transform_vector(&ft_world),
+            });
+        }
+    }
+
+    /// Synthesises every pad's map for the world's current contacts.
+    pub fn synthesize(&mut self, world: &World, truth: &GroundTruth, maps: &mut [PadMap]) {
+        for pi in 0..self.pads.len() {
+            maps[pi].clear();
+            let pc = &truth.pads[pi];
+            if !pc.in_contact || pc.contact.normal_force <= 0.0 {
+                continue;
+            }
+            let pad = &self.pads[pi];
+            // Objects touching this pad.
+            self.objects.clear();
+            for (oi, c) in &truth.points {
+                if let Other::Hand { body, shape } = c.other
+                    && body == pad.body
+                    && pad.shapes.contains(&shape)
+                    && !self.objects.contains(oi)
+                {
+                    self.objects.push(*oi);
+                }
+            }
+            let pad_pose = world.body_pose_f32(pad.body) * iso_to_glam(&pad.pose_in_body);
+            let pose64 = iso_from_glam(&pad_pose);
+            let load = PadLoad {
+                normal_force: pc.contact.normal_force,
+                tangential_force: pose64.inverse_transform_vector(&-pc.contact.tangential_force),
+            };
+            let objects = std::mem::take(&mut self.objects);
+            let geoms: Vec<_> = objects.iter().map(|&o| world.object_geometry(o)).collect();
+            self.map_pad(pi, &pad_pose, &geoms, &load, &mut maps[pi]);
+            self.objects = objects;
+        }
+    }
+
+    /// The map of pad `pi` at `pad_pose` (world) against `objects` (shape, world pose)
+    /// under `load`. The building block of [`Synthesizer::synthesize`], usable on its own.
+    pub fn map_pad(
+        &mut self,
+        pi: usize,
+        pad_pose: &Pose,
+        objects: &[(&dyn parry3d::shape::Shape, Pose)],
+        load: &PadLoad,
+        out: &mut PadMap,
+    ) {
+        let pad = &self.pads[pi];
+        let taxels = &self.taxels_f32[pi];
+        let n = taxels.len();
+        let f_n = load.normal_force;
+        if f_n.is_nan() || f_n <= 0.0 || objects.is_empty() {
+            out.clear();
+            return;
+        }
+        // Pressure-only pads: sample the pattern at p_k - s (it moves by +s).
+        let shift = if pad.grid.three_axis {
+            Vector::ZERO
+        } else {
+            let ft = load.tangential_force;
+            let tangential = Vector3::new(ft.x, ft.y, 0.0);
+            vec_to_glam(&(tangential / pad.grid.shear_stiffness))
+        };
+        self.dist.clear();
+        self.dist.resize(n, f64::INFINITY);
+        for (shape, obj_pose) in objects {
+            let to_obj = obj_pose.inverse() * *pad_pose;
+            for (k, p) in taxels.iter().enumerate() {
+                let local = to_obj.transform_point(*p - shift);
+                let proj = shape.project_local_point(local, false);
+                let d = (proj.point - local).length() as f64;
+                let d = if proj.is_inside { -d } else { d };
+                if d < self.dist[k] {
+                    self.dist[k] = d;
+                }
+            }
+        }
+        let k_skin = pad.skin_stiffness();
+        let delta = solve_indentation(
+            &self.dist,
+            &pad.layout.taxels,
+            f_n / k_skin,
+            &mut self.order,
+        );
+        for k in 0..n {
+            out.pressure[k] = k_skin * (delta - self.dist[k]).max(0.0);
+        }
+        if pad.grid.three_axis {
+            let ft = load.tangential_force;
+            let t = Vector3::new(ft.x, ft.y, ft.z);
+            for k in 0..n {
+                out.shear[k] = t * (out.pressure[k] / f_n);
+            }
+        }
+    }
+}
+
+/// The indentation δ with `Σ a_k max(0, δ − d_k) = target` (target = F_n / k_skin, m³).
+/// Exact: the left side is piecewise linear and increasing in δ.
+fn solve_indentation(d: &[f64], taxels: &[Taxel], target: f64, order: &mut Vec<(f64, f64)>) -> f64 {
+    order.clear();
+    order.extend(d.iter().zip(taxels).map(|(d, t)| (*d, t.area)));
+    order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+    let (mut sum_a, mut sum_ad) = (0.0, 0.0);
+    for m in 0..order.len() {
+        sum_a += order[m].1;
+        sum_ad += order[m].1 * order[m].0;
+        // With taxels 0..=m pressed: target = sum_a δ − sum_ad.
+        let delta = (target + sum_ad) / sum_a;
+        if m + 1 == order.len() || delta <= order[m + 1].0 {
+            return delta;
+        }
+    }
+    0.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Point3;
+
+    #[test]
+    fn indentation_solve_is_exact_and_monotone() {
+        let taxels: Vec<Taxel> = (0..5)
+            .map(|k| Taxel {
+                position: Point3::origin(),
+                normal: Vector3::z(),
+                area: 1.0 + k as f64,
+            })
+            .collect();
+        let d = [0.3, -0.1, 0.2, 0.5, 0.0];
+        let mut order = Vec::new();
+        let mut last = f64::NEG_INFINITY;
+        for target in [1e-6, 0.01, 0.3, 1.0, 5.0, 50.0] {
+            let delta = solve_indentation(&d, &taxels, target, &mut order);
+            let got: f64 = d
+                .iter()
+                .zip(&taxels)
+                .map(|(d, t)| t.area * (delta - d).max(0.0))
+                .sum();
+            assert!(
+                (got - target).abs() < 1e-12 * target.max(1.0),
+                "{target}: {got}"
+            );
+            assert!(delta > last);
+            last = delta;
+        }
+    }
+}
