@@ -18,6 +18,7 @@
 pub mod convert;
 pub mod estimate;
 pub mod grasp;
+pub mod metrics;
 pub mod model;
 pub mod sim;
 pub mod tactile;

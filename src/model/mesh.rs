@@ -26,6 +26,39 @@ pub fn read_stl_points(path: &Path, scale: Vector3<f64>) -> Result<Vec<Point3<f6
     Ok(pts)
 }
 
+/// Reads an STL file as an indexed triangle mesh (vertices scaled by `scale`).
+pub fn read_stl_trimesh(path: &Path, scale: Vector3<f64>) -> Result<Hull, String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("cannot read mesh: {e}"))?;
+    let mut cursor = std::io::Cursor::new(bytes);
+    let mesh = stl_io::read_stl(&mut cursor).map_err(|e| format!("not a valid STL file: {e}"))?;
+    if mesh.faces.is_empty() {
+        return Err("mesh has no triangles".into());
+    }
+    let vertices = mesh
+        .vertices
+        .iter()
+        .map(|v| {
+            Point3::new(
+                v.0[0] as f64 * scale.x,
+                v.0[1] as f64 * scale.y,
+                v.0[2] as f64 * scale.z,
+            )
+        })
+        .collect();
+    let faces = mesh
+        .faces
+        .iter()
+        .map(|f| {
+            [
+                f.vertices[0] as u32,
+                f.vertices[1] as u32,
+                f.vertices[2] as u32,
+            ]
+        })
+        .collect();
+    Ok((vertices, faces))
+}
+
 /// Convex hull of a point set. Errors when the points do not span a volume (fewer than
 /// four points, coplanar or collinear points).
 /// Hull vertices and outward triangles.

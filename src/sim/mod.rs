@@ -736,6 +736,33 @@ impl World {
         Ok(())
     }
 
+    /// Constrains an object: `lock_translation[i]` forbids motion along world axis i,
+    /// `lock_rotation` forbids rotation (for test rigs and guided objects).
+    pub fn set_object_locks(
+        &mut self,
+        object: usize,
+        lock_translation: [bool; 3],
+        lock_rotation: bool,
+    ) {
+        let mut axes = LockedAxes::empty();
+        for (i, flag) in [
+            LockedAxes::TRANSLATION_LOCKED_X,
+            LockedAxes::TRANSLATION_LOCKED_Y,
+            LockedAxes::TRANSLATION_LOCKED_Z,
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            if lock_translation[i] {
+                axes |= flag;
+            }
+        }
+        if lock_rotation {
+            axes |= LockedAxes::ROTATION_LOCKED;
+        }
+        self.pw.bodies[self.objects[object].0].set_locked_axes(axes, true);
+    }
+
     /// Sets an object's friction coefficient.
     pub fn set_object_friction(&mut self, object: usize, mu: f64) -> Result<(), SimError> {
         if !(mu.is_finite() && mu >= 0.0) {

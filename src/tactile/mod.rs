@@ -72,10 +72,17 @@ impl TactileSystem {
     /// every sensor. Returns whether the sensors took a new sample.
     pub fn step(&mut self, world: &World, truth: &GroundTruth) -> bool {
         self.synth.synthesize(world, truth, &mut self.truth);
-        let dt = world.dt();
+        let maps = std::mem::take(&mut self.truth);
+        let sampled = self.step_with_maps(&maps, world.dt());
+        self.truth = maps;
+        sampled
+    }
+
+    /// Advances every sensor one physics step of `dt` with given true maps (replay, tests).
+    pub fn step_with_maps(&mut self, maps: &[PadMap], dt: f64) -> bool {
         let mut sampled = false;
         for (i, s) in self.sensors.iter_mut().enumerate() {
-            sampled |= s.step(&self.truth[i], dt, &mut self.readings[i]);
+            sampled |= s.step(&maps[i], dt, &mut self.readings[i]);
         }
         sampled
     }

@@ -227,10 +227,18 @@ impl Synthesizer {
         };
         self.dist.clear();
         self.dist.resize(n, f64::INFINITY);
+        let shape_kind = &pad.shape;
         for (shape, obj_pose) in objects {
             let to_obj = obj_pose.inverse() * *pad_pose;
             for (k, p) in taxels.iter().enumerate() {
-                let local = to_obj.transform_point(*p - shift);
+                // The pattern value at p_k is the unshifted pattern's at the surface point
+                // a distance s behind it.
+                let q = if shift == Vector::ZERO {
+                    *p
+                } else {
+                    onto_surface(shape_kind, *p - shift)
+                };
+                let local = to_obj.transform_point(q);
                 let proj = shape.project_local_point(local, false);
                 let d = (proj.point - local).length() as f64;
                 let d = if proj.is_inside { -d } else { d };
@@ -256,6 +264,19 @@ impl Synthesizer {
                 out.shear[k] = t * (out.pressure[k] / f_n);
             }
         }
+    }
+}
+
+/// The point of the pad surface nearest to `p` (pad frame), for shifting the pattern along
+/// the surface.
+fn onto_surface(shape: &PadShape, p: Vector) -> Vector {
+    match *shape {
+        PadShape::SphereCap { radius, .. } => p.normalize_or_zero() * radius as f32,
+        PadShape::CylinderPatch { radius, .. } => {
+            let yz = parry3d::math::Vec2::new(p.y, p.z).normalize_or_zero() * radius as f32;
+            Vector::new(p.x, yz.x, yz.y)
+        }
+        PadShape::Flat { .. } => Vector::new(p.x, p.y, 0.0),
     }
 }
 
@@ -308,6 +329,78 @@ mod tests {
             );
             assert!(delta > last);
             last = delta;
+        }
+    }
+}
+
+#[cfg(test)]
+mod shift_tests {
+    use super::*;
+    use crate::model::TaxelGrid;
+    use parry3d::shape::Cuboid;
+
+    #[test]
+    fn pressure_only_shear_moves_the_centre_of_pressure_by_f_over_k() {
+        let grid = TaxelGrid {
+            shear_stiffness: 1000.0,
+            ..Default::default()
+        };
+        let shape = PadShape::SphereCap {
+            radius: 0.012,
+            half_angle: 0.6,
+        };
+        let pad = PadGeometry {
+            name: "p".into(),
+            body: 0,
+            shapes: vec![0],
+            pose_in_body: Isometry3::identity(),
+            shape: shape.clone(),
+            grid,
+            layout: TaxelLayout::new(&shape, &grid),
+        };
+        let mut s = Synthesizer::from_pads(vec![pad]);
+        let cube = Cuboid::new(Vector::new(0.02, 0.02, 0.01));
+        // The cube's bottom face 0.1 mm into the sphere top.
+        let obj = Pose::from_translation(Vector::new(0.0, 0.0, 0.012 + 0.01 - 1e-4));
+        let mut map = PadMap::zeros(64, false);
+        let cop = |m: &PadMap, s: &Synthesizer| {
+            let l = &s.pads[0].layout;
+            let f: f64 = m
+                .pressure
+                .iter()
+                .zip(&l.taxels)
+                .map(|(p, t)| p * t.area)
+                .sum();
+            m.pressure
+                .iter()
+                .zip(&l.taxels)
+                .map(|(p, t)| t.position.coords * (*p * t.area))
+                .sum::<Vector3<f64>>()
+                / f
+        };
+        let mut last = 0.0;
+        for ft in [0.0, 0.25, 0.5, 1.0, 2.0] {
+            let load = PadLoad {
+                normal_force: 4.0,
+                tangential_force: Vector3::new(ft, 0.0, 0.0),
+            };
+            s.map_pad(0, &Pose::IDENTITY, &[(&cube, obj)], &load, &mut map);
+            let c = cop(&map, &s);
+            let expected = ft / 1000.0;
+            eprintln!(
+                "f_t {ft}: CoP x {:.4} mm (expected {:.4} mm)",
+                c.x * 1e3,
+                expected * 1e3
+            );
+            // The CoP (a chord point, inside the sphere) moves by the arc shift, within 10%.
+            assert!(
+                (c.x - expected).abs() <= 0.1 * expected + 1e-9,
+                "f_t {ft}: {} vs {}",
+                c.x,
+                expected
+            );
+            assert!(c.x >= last);
+            last = c.x;
         }
     }
 }
