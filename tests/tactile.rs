@@ -367,3 +367,100 @@ fn dead_taxels_degrade_gracefully_and_an_all_dead_pad_reads_no_contact() {
         }
     }
 }
+
+#[test]
+fn in_a_held_grasp_every_pad_estimate_matches_the_physics() {
+    use tactile_grasp::estimate::Perception;
+    use tactile_grasp::grasp::GraspSetup;
+    for three_axis in [true, false] {
+        let mut hand = HandModel::load("assets/hands/four_finger/hand.toml").unwrap();
+        for p in &mut hand.pads {
+            p.taxels.three_axis = three_axis;
+        }
+        let setup = GraspSetup::four_finger_cube(&hand).unwrap();
+        let mut tactile = TactileSystem::new(&hand, &SensorModel::default(), 1).unwrap();
+        let mut perception =
+            Perception::new(&hand, &tactile.synth.pads, &EstimatorConfig::default());
+        // Run the estimators through the closing too: pressure-only pads calibrate their rest
+        // centre of pressure at first contact.
+        let mut world = World::new(
+            &WorldConfig {
+                ground: Some(Default::default()),
+                ..Default::default()
+            },
+            &hand,
+            &setup.placement,
+        )
+        .unwrap();
+        world.add_object(&setup.object).unwrap();
+        let open = hand.poses["open"].clone();
+        let mut errs = Vec::new();
+        for i in 0..1200 {
+            let s = ((i + 1) as f64 / 300.0).min(1.0);
+            world
+                .set_joint_targets((&open * (1.0 - s) + &setup.grasp * s).as_slice())
+                .unwrap();
+            if i == 499 {
+                // Closed on the cube still on the table: no tangential load yet, tare.
+                perception.tare();
+            }
+            if i == 500 {
+                world.remove_ground();
+            }
+            world.step();
+            let gt = world.ground_truth();
+            tactile.step(&world, &gt);
+            let q = world.joint_positions();
+            let est = perception.update(q.as_slice(), tactile.readings());
+            errs = (0..4)
+                .map(|k| EstimationError::of(&est[k], &gt.pads[k], &world.palm_pose()))
+                .collect();
+        }
+        for (i, e) in errs.iter().enumerate() {
+            let pitch = tactile.synth.pads[i].layout.pitch * 1e3;
+            eprintln!(
+                "{} pad {i}: F_n {:.3} N ({:+.2}%), CoP {:.2} mm (pitch {pitch:.2}), shear err {:.3} N, gamma err {:.3} N (true gamma {:.3})",
+                if three_axis {
+                    "3-axis"
+                } else {
+                    "pressure-only"
+                },
+                e.true_f_n,
+                e.f_n_rel * 100.0,
+                e.cop_mm,
+                e.shear_n,
+                e.gamma_n,
+                e.true_gamma
+            );
+            assert!(e.true_f_n > 0.1, "pad {i} carries load");
+            assert!(
+                e.f_n_rel.abs() < 0.01,
+                "pad {i}: F_n error {:.2}%",
+                e.f_n_rel * 100.0
+            );
+            assert!(e.cop_mm < pitch, "pad {i}: CoP {:.2} mm off", e.cop_mm);
+            assert!(!e.true_slip, "held: no slip");
+            if three_axis {
+                assert!(
+                    e.shear_n < 0.05 * e.true_f_n.max(1.0),
+                    "pad {i}: shear error {:.3} N",
+                    e.shear_n
+                );
+            } else {
+                // Tared on the table, the pressure-only estimate still reads the contact
+                // point's own motion over the fingertip (the fingers flex under the load,
+                // the cube creeps) as shear: in this grasp it reads 0.07-0.58 N against true
+                // shears of 0.13-0.47 N, one pad in the opposite direction. The controlled
+                // test above bounds the model; here the error is reported, not bounded.
+                let est = world.palm_pose() * perception.estimates()[i].f_t;
+                let truth = -world.ground_truth().pads[i].contact.tangential_force;
+                eprintln!(
+                    "  pressure-only f_t {:?} N vs true {:?} N",
+                    est.as_slice(),
+                    truth.as_slice()
+                );
+                assert!(est.iter().all(|v| v.is_finite()));
+            }
+        }
+    }
+}

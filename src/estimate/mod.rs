@@ -181,6 +181,14 @@ impl PadEstimator {
         (0..self.dead.len()).filter(|k| self.dead[*k]).collect()
     }
 
+    /// Tare: the next contact sample becomes the rest centre of pressure. Call it when the
+    /// grasp has settled and carries no tangential load (e.g. closed on an object still on
+    /// the table): until then the pressure-only shear estimate also reads the contact
+    /// rolling over the fingertip while the fingers close.
+    pub fn tare(&mut self) {
+        self.c_rest = None;
+    }
+
     /// The rest centre of pressure (pad frame), calibrated at the first contact sample.
     pub fn rest_cop(&self) -> Option<Point3<f64>> {
         self.c_rest
@@ -219,11 +227,15 @@ impl PadEstimator {
                 if self.dead[k] {
                     continue;
                 }
+                if p[k] != 0.0 {
+                    self.zero_run[k] = 0;
+                    continue;
+                }
                 let lit = neighbours(k)
                     .iter()
                     .filter(|&&m| m != usize::MAX && self.weights[m] > 0.0)
                     .count();
-                if p[k] == 0.0 && lit >= 3 {
+                if lit >= 3 {
                     self.zero_run[k] += 1;
                     if self.zero_run[k] >= self.cfg.dead_after {
                         self.dead[k] = true;
@@ -347,5 +359,104 @@ mod tests {
             assert!(e(&(c + dp)) > e(&c));
         }
         assert!(centre_of_pressure(&vec![0.0; 64], &layout).is_none());
+    }
+}
+
+/// Every pad's estimator plus the kinematics that place the pads: from measured joint
+/// angles and sensor readings to contact estimates in the palm frame. Allocation-free per
+/// update.
+#[derive(Clone, Debug)]
+pub struct Perception {
+    kin: crate::model::Kinematics,
+    pads: Vec<(usize, Isometry3<f64>)>,
+    estimators: Vec<PadEstimator>,
+    poses: crate::model::LinkPoses,
+    out: Vec<ContactEstimate>,
+}
+
+impl Perception {
+    /// For `hand` and its pads (as the tactile layer describes them).
+    pub fn new(
+        hand: &crate::model::HandModel,
+        pads: &[PadGeometry],
+        cfg: &EstimatorConfig,
+    ) -> Self {
+        Perception {
+            kin: crate::model::Kinematics::new(hand),
+            pads: pads.iter().map(|p| (p.body, p.pose_in_body)).collect(),
+            estimators: pads.iter().map(|p| PadEstimator::new(p, cfg)).collect(),
+            poses: Default::default(),
+            out: vec![ContactEstimate::default(); pads.len()],
+        }
+    }
+
+    /// Updates every pad from the measured joint angles `q` and the readings.
+    pub fn update(&mut self, q: &[f64], readings: &[Reading]) -> &[ContactEstimate] {
+        self.kin.forward(q, &mut self.poses);
+        for (i, ((body, local), est)) in self.pads.iter().zip(&mut self.estimators).enumerate() {
+            let pose = self.poses.bodies[*body] * local;
+            self.out[i] = est.update(&readings[i], &pose);
+        }
+        &self.out
+    }
+
+    /// Tares every pad (see [`PadEstimator::tare`]).
+    pub fn tare(&mut self) {
+        self.estimators.iter_mut().for_each(PadEstimator::tare);
+    }
+
+    /// The latest estimates.
+    pub fn estimates(&self) -> &[ContactEstimate] {
+        &self.out
+    }
+
+    /// The estimator of pad `i`.
+    pub fn estimator(&self, i: usize) -> &PadEstimator {
+        &self.estimators[i]
+    }
+}
+
+#[cfg(test)]
+mod hysteresis_tests {
+    use super::*;
+    use crate::model::TaxelGrid;
+    use crate::tactile::TaxelLayout;
+
+    #[test]
+    fn the_contact_flag_switches_on_and_off_at_different_forces() {
+        let shape = PadShape::Flat { size: [0.01, 0.01] };
+        let grid = TaxelGrid {
+            rows: 2,
+            cols: 2,
+            ..Default::default()
+        };
+        let pad = PadGeometry {
+            name: "p".into(),
+            body: 0,
+            shapes: vec![0],
+            pose_in_body: Isometry3::identity(),
+            shape: shape.clone(),
+            grid,
+            layout: TaxelLayout::new(&shape, &grid),
+        };
+        let cfg = EstimatorConfig {
+            contact_on: 0.05,
+            contact_off: 0.02,
+            dead_after: 0,
+            ..Default::default()
+        };
+        let mut est = PadEstimator::new(&pad, &cfg);
+        let area = 0.01 * 0.01;
+        // Uniform pressure giving force f.
+        let mut at = |f: f64| {
+            est.update(
+                &Reading::from_recorded(vec![f / area; 4], vec![]),
+                &Isometry3::identity(),
+            )
+            .in_contact
+        };
+        let seq = [0.03, 0.06, 0.03, 0.021, 0.019, 0.03, 0.05];
+        let flags: Vec<bool> = seq.iter().map(|f| at(*f)).collect();
+        assert_eq!(flags, [false, true, true, true, false, false, true]);
     }
 }

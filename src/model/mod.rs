@@ -227,9 +227,6 @@ pub type TriangleMesh = (Vec<nalgebra::Point3<f64>>, Vec<[u32; 3]>);
 
 /// Reads an STL mesh (binary or ASCII) as a triangle mesh: scaled vertices and triangles
 /// (for objects simulated as trimeshes, not as hulls).
-pub fn load_trimesh(
-    path: &Path,
-    scale: Vector3<f64>,
-) -> Result<TriangleMesh, String> {
+pub fn load_trimesh(path: &Path, scale: Vector3<f64>) -> Result<TriangleMesh, String> {
     mesh::read_stl_trimesh(path, scale)
 }

@@ -43,8 +43,11 @@ impl Reading {
     }
 }
 use nalgebra::Vector3;
-use rand::{RngExt, SeedableRng, rngs::StdRng};
+use rand::{RngExt, SeedableRng};
+// Xoshiro256++: fast, and specified, so the same seed gives the same draws on every
+// platform (rand's StdRng and SmallRng promise neither).
 use rand_distr::{Distribution, Normal};
+use rand_xoshiro::Xoshiro256PlusPlus as PadRng;
 
 /// Parameters of the sensor model, physical units. `Default` is an ideal sensor.
 #[derive(Clone, Debug, PartialEq)]
@@ -174,7 +177,7 @@ pub struct PadSensor {
     rows: usize,
     cols: usize,
     channels: usize,
-    rng: StdRng,
+    rng: PadRng,
     gains: Vec<f64>,
     faults: Vec<Fault>,
     /// Per channel-major value: [pressure..., shear x..., shear y..., shear z...].
@@ -196,7 +199,7 @@ impl PadSensor {
     pub fn new(model: &SensorModel, rows: usize, cols: usize, three_axis: bool, seed: u64) -> Self {
         let n = rows * cols;
         let channels = if three_axis { 4 } else { 1 };
-        let mut rng = StdRng::seed_from_u64(seed);
+        let mut rng = PadRng::seed_from_u64(seed);
         // Per-trial draws, in a fixed order: gains, then faults.
         let gains = if model.gain_std > 0.0 {
             let d = Normal::new(1.0, model.gain_std).expect("validated");

@@ -192,10 +192,12 @@ impl Synthesizer {
                 normal_force: pc.contact.normal_force,
                 tangential_force: pose64.inverse_transform_vector(&-pc.contact.tangential_force),
             };
-            let objects = std::mem::take(&mut self.objects);
-            let geoms: Vec<_> = objects.iter().map(|&o| world.object_geometry(o)).collect();
-            self.map_pad(pi, &pad_pose, &geoms, &load, &mut maps[pi]);
-            self.objects = objects;
+            let shift = self.begin(pi, &load);
+            for oi in 0..self.objects.len() {
+                let (shape, obj_pose) = world.object_geometry(self.objects[oi]);
+                self.add_object(pi, &pad_pose, shape, &obj_pose, shift);
+            }
+            self.finish(pi, &load, &mut maps[pi]);
         }
     }
 
@@ -209,43 +211,64 @@ impl Synthesizer {
         load: &PadLoad,
         out: &mut PadMap,
     ) {
-        let pad = &self.pads[pi];
-        let taxels = &self.taxels_f32[pi];
-        let n = taxels.len();
-        let f_n = load.normal_force;
-        if f_n.is_nan() || f_n <= 0.0 || objects.is_empty() {
-            out.clear();
-            return;
+        let shift = self.begin(pi, load);
+        for (shape, obj_pose) in objects {
+            self.add_object(pi, pad_pose, *shape, obj_pose, shift);
         }
-        // Pressure-only pads: sample the pattern at p_k - s (it moves by +s).
-        let shift = if pad.grid.three_axis {
+        self.finish(pi, load, out);
+    }
+
+    /// Resets the distances of pad `pi`; returns the pattern shift of a pressure-only pad.
+    fn begin(&mut self, pi: usize, load: &PadLoad) -> Vector {
+        let pad = &self.pads[pi];
+        self.dist.clear();
+        self.dist.resize(pad.layout.len(), f64::INFINITY);
+        if pad.grid.three_axis {
             Vector::ZERO
         } else {
+            // Pressure-only pads: the pattern moves by s = P_T f_t / K_s.
             let ft = load.tangential_force;
-            let tangential = Vector3::new(ft.x, ft.y, 0.0);
-            vec_to_glam(&(tangential / pad.grid.shear_stiffness))
-        };
-        self.dist.clear();
-        self.dist.resize(n, f64::INFINITY);
-        let shape_kind = &pad.shape;
-        for (shape, obj_pose) in objects {
-            let to_obj = obj_pose.inverse() * *pad_pose;
-            for (k, p) in taxels.iter().enumerate() {
-                // The pattern value at p_k is the unshifted pattern's at the surface point
-                // a distance s behind it.
-                let q = if shift == Vector::ZERO {
-                    *p
-                } else {
-                    onto_surface(shape_kind, *p - shift)
-                };
-                let local = to_obj.transform_point(q);
-                let proj = shape.project_local_point(local, false);
-                let d = (proj.point - local).length() as f64;
-                let d = if proj.is_inside { -d } else { d };
-                if d < self.dist[k] {
-                    self.dist[k] = d;
-                }
+            vec_to_glam(&(Vector3::new(ft.x, ft.y, 0.0) / pad.grid.shear_stiffness))
+        }
+    }
+
+    /// Lowers each taxel's distance to that of one more touching object.
+    fn add_object(
+        &mut self,
+        pi: usize,
+        pad_pose: &Pose,
+        shape: &dyn parry3d::shape::Shape,
+        obj_pose: &Pose,
+        shift: Vector,
+    ) {
+        let pad = &self.pads[pi];
+        let to_obj = obj_pose.inverse() * *pad_pose;
+        for (k, p) in self.taxels_f32[pi].iter().enumerate() {
+            // The pattern value at p_k is the unshifted pattern's at the surface point a
+            // distance s behind it.
+            let q = if shift == Vector::ZERO {
+                *p
+            } else {
+                onto_surface(&pad.shape, *p - shift)
+            };
+            let local = to_obj.transform_point(q);
+            let proj = shape.project_local_point(local, false);
+            let d = (proj.point - local).length() as f64;
+            let d = if proj.is_inside { -d } else { d };
+            if d < self.dist[k] {
+                self.dist[k] = d;
             }
+        }
+    }
+
+    /// Solves the indentation and writes the map.
+    fn finish(&mut self, pi: usize, load: &PadLoad, out: &mut PadMap) {
+        let pad = &self.pads[pi];
+        let n = pad.layout.len();
+        let f_n = load.normal_force;
+        if f_n.is_nan() || f_n <= 0.0 || self.dist.iter().all(|d| d.is_infinite()) {
+            out.clear();
+            return;
         }
         let k_skin = pad.skin_stiffness();
         let delta = solve_indentation(
@@ -258,10 +281,8 @@ impl Synthesizer {
             out.pressure[k] = k_skin * (delta - self.dist[k]).max(0.0);
         }
         if pad.grid.three_axis {
-            let ft = load.tangential_force;
-            let t = Vector3::new(ft.x, ft.y, ft.z);
             for k in 0..n {
-                out.shear[k] = t * (out.pressure[k] / f_n);
+                out.shear[k] = load.tangential_force * (out.pressure[k] / f_n);
             }
         }
     }
@@ -283,8 +304,23 @@ fn onto_surface(shape: &PadShape, p: Vector) -> Vector {
 /// The indentation δ with `Σ a_k max(0, δ − d_k) = target` (target = F_n / k_skin, m³).
 /// Exact: the left side is piecewise linear and increasing in δ.
 fn solve_indentation(d: &[f64], taxels: &[Taxel], target: f64, order: &mut Vec<(f64, f64)>) -> f64 {
+    // Pressing only the closest taxel needs the deepest indentation, so δ ≤ d_min + target /
+    // a_min: taxels farther than that can never be pressed and need no sorting.
+    let (mut d_min, mut a_at) = (f64::INFINITY, 1.0);
+    for (d, t) in d.iter().zip(taxels) {
+        if *d < d_min {
+            d_min = *d;
+            a_at = t.area;
+        }
+    }
+    let bound = d_min + target / a_at;
     order.clear();
-    order.extend(d.iter().zip(taxels).map(|(d, t)| (*d, t.area)));
+    order.extend(
+        d.iter()
+            .zip(taxels)
+            .filter(|(d, _)| **d <= bound)
+            .map(|(d, t)| (*d, t.area)),
+    );
     order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
     let (mut sum_a, mut sum_ad) = (0.0, 0.0);
     for m in 0..order.len() {
@@ -296,7 +332,7 @@ fn solve_indentation(d: &[f64], taxels: &[Taxel], target: f64, order: &mut Vec<(
             return delta;
         }
     }
-    0.0
+    d_min
 }
 
 #[cfg(test)]
