@@ -278,21 +278,19 @@ impl PadSensor {
     pub fn step(&mut self, truth: &PadMap, dt: f64, out: &mut Reading) -> bool {
         let n = self.len();
         let m = &self.model;
-        // Lag, at the physics rate.
-        let alpha = if m.lag_tau > 0.0 {
+        // Lag, at the physics rate (channel-major state).
+        let alpha = if m.lag_tau > 0.0 && self.started {
             dt / (m.lag_tau + dt)
         } else {
             1.0
         };
-        for c in 0..self.channels {
-            for k in 0..n {
-                let x = channel(truth, c, k);
-                let y = &mut self.lagged[c * n + k];
-                *y = if self.started {
-                    *y + alpha * (x - *y)
-                } else {
-                    x
-                };
+        lerp_into(&mut self.lagged[..n], &truth.pressure[..n], alpha);
+        if self.channels == 4 {
+            for (k, t) in truth.shear.iter().enumerate().take(n) {
+                for c in 0..3 {
+                    let y = &mut self.lagged[(c + 1) * n + k];
+                    *y += alpha * (t[c] - *y);
+                }
             }
         }
         self.started = true;
@@ -302,59 +300,53 @@ impl PadSensor {
             return false;
         }
         let dt_sample = dt * m.rate_divisor as f64;
-        let noise = Normal::new(0.0, m.noise_std.max(0.0)).expect("finite");
-        let drift = Normal::new(0.0, m.drift_std * dt_sample.sqrt()).expect("finite");
+        let noise = (m.noise_std > 0.0).then(|| Normal::new(0.0, m.noise_std).expect("finite"));
+        let drift = (m.drift_std > 0.0)
+            .then(|| Normal::new(0.0, m.drift_std * dt_sample.sqrt()).expect("finite"));
+        let any_fault = self.faults.iter().any(|f| *f != Fault::None);
         for c in 0..self.channels {
             let base = c * n;
-            for k in 0..n {
-                self.scratch[k] = self.lagged[base + k] * self.gains[k];
+            let src = &self.lagged[base..base + n];
+            if m.gain_std > 0.0 {
+                for k in 0..n {
+                    self.scratch[k] = src[k] * self.gains[k];
+                }
+            } else {
+                self.scratch[..n].copy_from_slice(src);
             }
-            // Crosstalk with the 4-neighbours.
-            for i in 0..self.rows {
-                for j in 0..self.cols {
-                    let k = i * self.cols + j;
-                    let mut v = self.scratch[k];
-                    if m.crosstalk > 0.0 {
-                        let mut leak = 0.0;
-                        let mut own = 1.0;
-                        for (di, dj) in [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)] {
-                            let (ni, nj) = (i as i64 + di, j as i64 + dj);
-                            if ni >= 0
-                                && nj >= 0
-                                && (ni as usize) < self.rows
-                                && (nj as usize) < self.cols
-                            {
-                                leak += self.scratch[ni as usize * self.cols + nj as usize];
-                                own -= m.crosstalk;
-                            }
-                        }
-                        v = own * v + m.crosstalk * leak;
+            let work = &mut self.work[base..base + n];
+            if m.crosstalk > 0.0 {
+                crosstalk(&self.scratch[..n], work, self.rows, self.cols, m.crosstalk);
+            } else {
+                work.copy_from_slice(&self.scratch[..n]);
+            }
+            if let Some(d) = &drift {
+                let bias = &mut self.bias[base..base + n];
+                for k in 0..n {
+                    bias[k] += d.sample(&mut self.rng);
+                    work[k] += bias[k];
+                }
+            }
+            if let Some(d) = &noise {
+                for w in work.iter_mut() {
+                    *w += d.sample(&mut self.rng);
+                }
+            }
+            if any_fault {
+                for k in 0..n {
+                    match self.faults[k] {
+                        Fault::None => {}
+                        Fault::Dead => work[k] = 0.0,
+                        Fault::Stuck => work[k] = if c == 0 { m.stuck_value } else { 0.0 },
                     }
-                    if m.drift_std > 0.0 {
-                        self.bias[base + k] += drift.sample(&mut self.rng);
-                    }
-                    v += self.bias[base + k];
-                    if m.noise_std > 0.0 {
-                        v += noise.sample(&mut self.rng);
-                    }
-                    v = match self.faults[k] {
-                        Fault::None => v,
-                        Fault::Dead => 0.0,
-                        Fault::Stuck => {
-                            if c == 0 {
-                                m.stuck_value
-                            } else {
-                                0.0
-                            }
-                        }
-                    };
-                    if let Some(bits) = m.adc_bits {
-                        let lo = if c == 0 { 0.0 } else { -m.full_scale };
-                        let levels = ((1u64 << bits.min(32)) - 1) as f64;
-                        let step = (m.full_scale - lo) / levels;
-                        v = ((v.clamp(lo, m.full_scale) - lo) / step).round() * step + lo;
-                    }
-                    self.work[base + k] = v;
+                }
+            }
+            if let Some(bits) = m.adc_bits {
+                let lo = if c == 0 { 0.0 } else { -m.full_scale };
+                let levels = ((1u64 << bits.min(32)) - 1) as f64;
+                let step = (m.full_scale - lo) / levels;
+                for w in work.iter_mut() {
+                    *w = ((w.clamp(lo, m.full_scale) - lo) / step).round() * step + lo;
                 }
             }
         }
@@ -381,10 +373,41 @@ impl PadSensor {
     }
 }
 
-#[inline]
-fn channel(map: &PadMap, c: usize, k: usize) -> f64 {
-    match c {
-        0 => map.pressure[k],
-        _ => map.shear.get(k).map(|s| s[c - 1]).unwrap_or(0.0),
+fn lerp_into(y: &mut [f64], x: &[f64], alpha: f64) {
+    if alpha == 1.0 {
+        y.copy_from_slice(x);
+    } else {
+        for (y, x) in y.iter_mut().zip(x) {
+            *y += alpha * (x - *y);
+        }
+    }
+}
+
+/// Each taxel keeps `1 − c·(number of neighbours)` of its signal and receives `c` of each
+/// 4-neighbour's.
+fn crosstalk(src: &[f64], out: &mut [f64], rows: usize, cols: usize, c: f64) {
+    for i in 0..rows {
+        for j in 0..cols {
+            let k = i * cols + j;
+            let mut leak = 0.0;
+            let mut own = 1.0;
+            if i > 0 {
+                leak += src[k - cols];
+                own -= c;
+            }
+            if i + 1 < rows {
+                leak += src[k + cols];
+                own -= c;
+            }
+            if j > 0 {
+                leak += src[k - 1];
+                own -= c;
+            }
+            if j + 1 < cols {
+                leak += src[k + 1];
+                own -= c;
+            }
+            out[k] = own * src[k] + c * leak;
+        }
     }
 }
