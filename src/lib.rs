@@ -5,7 +5,7 @@
 //! Data flows one way through the modules:
 //!
 //! ```text
-//! model (URDF + hand.toml, kinematics) ─► sim (Rapier world, ground truth) ─► tactile ─► estimate
+//! model (URDF + hand.toml, kinematics) ─► sim (Rapier world, ground truth) ─► tactile ─► estimate ─► refine
 //! ```
 //!
 //! Units are SI everywhere (m, kg, s, N, Pa, rad). Physics runs in `f32` (Rapier);
@@ -20,5 +20,7 @@ pub mod estimate;
 pub mod grasp;
 pub mod metrics;
 pub mod model;
+pub mod refine;
+pub mod runner;
 pub mod sim;
 pub mod tactile;

@@ -66,6 +66,31 @@ enum Command {
         #[arg(long, default_value_t = 4)]
         solver_iterations: usize,
     },
+    /// Compare controllers on one payload-step trial of the four-finger hand and the cube.
+    ///
+    /// The hand closes on the 100 g cube, the table goes, and at t = 0.2 s a payload is
+    /// added. Prints, per controller: held or not, the largest slip of the cube in the
+    /// palm frame, the controller's statuses and its time per control tick.
+    ///
+    /// Examples:
+    ///   tactile-grasp compare
+    ///   tactile-grasp compare --payload 0.15 --controllers open-loop,qp
+    #[command(verbatim_doc_comment)]
+    Compare {
+        /// Added mass, kg.
+        #[arg(long, default_value_t = 0.25)]
+        payload: f64,
+        /// Main-phase duration, s.
+        #[arg(long, default_value_t = 2.0)]
+        duration: f64,
+        /// Controllers, comma-separated (open-loop, grip, gradient, qp).
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "open-loop,grip,gradient,qp"
+        )]
+        controllers: Vec<String>,
+    },
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -90,8 +115,79 @@ fn main() -> ExitCode {
     }
 }
 
+fn compare(payload: f64, duration: f64, controllers: &[String]) -> Result<bool, CliError> {
+    use tactile_grasp::refine::{CONTROLLER_NAMES, ControllerConfig, by_name};
+    use tactile_grasp::runner::{Perturbation, TrialConfig, run_trial};
+    use tactile_grasp::tactile::TaxelLayout;
+    if !(0.0..=10.0).contains(&payload) {
+        return Err(CliError::Usage(format!(
+            "--payload: expected 0..=10 kg, got {payload}"
+        )));
+    }
+    if !(duration.is_finite() && duration > 0.2 && duration <= 600.0) {
+        return Err(CliError::Usage(format!(
+            "--duration: expected (0.2, 600] s, got {duration}"
+        )));
+    }
+    for c in controllers {
+        if !CONTROLLER_NAMES.contains(&c.as_str()) {
+            return Err(CliError::Usage(format!(
+                "--controllers: unknown controller '{c}' (expected one of {})",
+                CONTROLLER_NAMES.join(", ")
+            )));
+        }
+    }
+    let path = "assets/hands/four_finger/hand.toml";
+    let hand = HandModel::load(path)?;
+    let setup = GraspSetup::four_finger_cube(&hand)
+        .ok_or_else(|| CliError::Usage(format!("{path}: poses.pinch_cube50: needed")))?;
+    let pitches: Vec<f64> = hand
+        .pads
+        .iter()
+        .map(|p| TaxelLayout::new(&p.shape, &p.taxels).pitch)
+        .collect();
+    let cfg = TrialConfig {
+        duration,
+        perturbations: vec![Perturbation::Payload {
+            time: 0.2,
+            mass: payload,
+        }],
+        ..Default::default()
+    };
+    println!("payload +{payload} kg at 0.2 s on the 0.1 kg cube, {duration} s");
+    println!(
+        "{:<10} {:>5} {:>14} {:>16}  statuses",
+        "controller", "held", "max slip (mm)", "control (us/tick)"
+    );
+    let mut all = true;
+    for name in controllers {
+        let mut c = by_name(name, &hand, &pitches, &ControllerConfig::default()).expect("checked");
+        let o = run_trial(&hand, &setup, &cfg, c.as_mut())?;
+        all &= o.held;
+        let st: Vec<String> = o
+            .statuses
+            .iter()
+            .map(|(k, v)| format!("{}={v}", k.name()))
+            .collect();
+        println!(
+            "{:<10} {:>5} {:>14.2} {:>16.1}  {}",
+            name,
+            if o.held { "yes" } else { "no" },
+            o.max_slip * 1e3,
+            o.control_time / o.ticks.len().max(1) as f64 * 1e6,
+            st.join(" ")
+        );
+    }
+    Ok(all)
+}
+
 fn run(cli: Cli) -> Result<bool, CliError> {
     match cli.command {
+        Command::Compare {
+            payload,
+            duration,
+            controllers,
+        } => compare(payload, duration, &controllers),
         Command::Hold {
             setup,
             hand,

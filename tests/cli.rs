@@ -50,3 +50,18 @@ fn bad_values_and_files_exit_2_with_one_line() {
     let (_, _, err) = tg(&["hold", "--hand", "no/such/hand.toml"]);
     assert!(err.contains("no/such/hand.toml"), "{err}");
 }
+
+#[test]
+fn compare_rejects_unknown_controllers_and_bad_values() {
+    for args in [
+        vec!["compare", "--controllers", "open-loop,pid"],
+        vec!["compare", "--payload=-1"],
+        vec!["compare", "--duration", "0"],
+    ] {
+        let (code, out, err) = tg(&args);
+        assert_eq!(code, 2, "{args:?}: {out}{err}");
+        assert_eq!(err.lines().filter(|l| l.starts_with("error")).count(), 1, "{err}");
+    }
+    let (_, _, err) = tg(&["compare", "--controllers", "pid"]);
+    assert!(err.contains("'pid'") && err.contains("open-loop, grip, gradient, qp"), "{err}");
+}

@@ -1,0 +1,571 @@
+//! The four controllers and the decision flow they share (lesson Problem 5).
+
+use super::{
+    ControlInput, ControlOutput, ControlStatus, Controller, CostConfig, LocalModel, LocalQp,
+    QpData, QpStatus,
+};
+use crate::model::{HandModel, Kinematics, LinkPoses};
+use nalgebra::{DMatrix, DVector};
+
+/// Names accepted by [`by_name`].
+pub const CONTROLLER_NAMES: [&str; 4] = ["open-loop", "grip", "gradient", "qp"];
+
+/// Settings shared by the refining controllers.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ControllerConfig {
+    /// Control rate as a divisor of the physics rate (default 10: 100 Hz at dt = 1 ms).
+    pub rate_divisor: usize,
+    /// The cost.
+    pub cost: CostConfig,
+    /// Required slip margin: the QP enforces `h ≤ −margin` (default 0.2).
+    pub slip_margin: f64,
+    /// Refinement starts when some planned pad has `h > −trigger` (default 0.3) ...
+    pub trigger: f64,
+    /// ... or its centre of pressure is more than this many pitches from the plan
+    /// (default 2), or a planned pad has lost contact.
+    pub deviation_pitches: f64,
+    /// Per-joint trust region per tick, rad (default 0.01).
+    pub trust_region: f64,
+    /// Converged when |ΔJ| < this (relative, default 1e-3), |Δq| < `converge_dq` and every
+    /// planned pad has `h ≤ −slip_margin`.
+    pub converge_dj: f64,
+    /// See `converge_dj`, rad (default 1e-4).
+    pub converge_dq: f64,
+    /// Gradient step size α, rad per unit of gradient (default 0.005; comparable to λ = 200).
+    pub step_size: f64,
+    /// Grip baseline: push per tick along each pad normal, m (default 0.0005).
+    pub grip_step: f64,
+    /// Slack penalties of the QP: quadratic and linear (default 1e4 and 1e3).
+    pub slack_weights: (f64, f64),
+    /// Keep the predicted net normal-force change on the object within
+    /// `balance_tolerance` per tick: squeeze through internal forces, do not push the object
+    /// away (default true).
+    pub balance: bool,
+    /// See `balance`, N per component per tick (default 0.02).
+    pub balance_tolerance: f64,
+    /// Largest decrease of h the QP asks for in one tick (default 0.05).
+    pub max_dh: f64,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        ControllerConfig {
+            rate_divisor: 10,
+            cost: CostConfig::default(),
+            slip_margin: 0.2,
+            trigger: 0.3,
+            deviation_pitches: 2.0,
+            trust_region: 0.01,
+            converge_dj: 1e-3,
+            converge_dq: 1e-4,
+            step_size: 0.005,
+            grip_step: 0.0005,
+            slack_weights: (1e4, 1e3),
+            balance: true,
+            balance_tolerance: 0.02,
+            max_dh: 0.05,
+        }
+    }
+}
+
+impl ControllerConfig {
+    /// Checks every value; the message names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        let pos = |v: f64, f: &str| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(format!("{f}: expected a finite value > 0, got {v}"))
+            }
+        };
+        let nonneg = |v: f64, f: &str| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(format!("{f}: expected a finite value >= 0, got {v}"))
+            }
+        };
+        if self.rate_divisor == 0 {
+            return Err("rate_divisor: expected >= 1".into());
+        }
+        nonneg(self.cost.w_slip, "w_slip")?;
+        nonneg(self.cost.w_pos, "w_pos")?;
+        nonneg(self.cost.w_align, "w_align")?;
+        pos(self.cost.lambda, "lambda")?;
+        pos(self.cost.mu, "mu")?;
+        if let Some(k) = self.cost.grip_stiffness {
+            pos(k, "grip_stiffness")?;
+        }
+        nonneg(self.slip_margin, "slip_margin")?;
+        nonneg(self.trigger, "trigger")?;
+        pos(self.deviation_pitches, "deviation_pitches")?;
+        pos(self.trust_region, "trust_region")?;
+        pos(self.step_size, "step_size")?;
+        nonneg(self.grip_step, "grip_step")?;
+        pos(self.slack_weights.0, "slack_weights")?;
+        nonneg(self.slack_weights.1, "slack_weights")?;
+        nonneg(self.balance_tolerance, "balance_tolerance")?;
+        pos(self.max_dh, "max_dh")?;
+        Ok(())
+    }
+}
+
+/// The decision state: refine or hold, with convergence and re-arming.
+#[derive(Clone, Debug, Default)]
+pub struct Decision {
+    refining: bool,
+    last_cost: Option<f64>,
+    /// Ticks spent refining.
+    pub refine_ticks: u64,
+    /// Times refinement was (re)armed.
+    pub armed: u64,
+    /// Times it converged.
+    pub converged: u64,
+}
+
+impl Decision {
+    /// Whether to refine at this tick, given the model and the last step size.
+    fn decide(
+        &mut self,
+        model: &LocalModel,
+        input: &ControlInput,
+        cfg: &ControllerConfig,
+        pitches: &[f64],
+        last_dq: f64,
+    ) -> bool {
+        let mut trigger = false;
+        let mut all_safe = true;
+        for p in 0..input.contacts.len() {
+            let Some(_) = input.plan.c_des[p] else {
+                continue;
+            };
+            let e = &input.contacts[p];
+            if !e.in_contact {
+                trigger = true;
+                continue;
+            }
+            if e.h > -cfg.trigger {
+                trigger = true;
+            }
+            if e.h > -cfg.slip_margin {
+                all_safe = false;
+            }
+            if model.r_pos[p].norm() > cfg.deviation_pitches * pitches[p] {
+                trigger = true;
+            }
+        }
+        if !self.refining && trigger {
+            self.refining = true;
+            self.armed += 1;
+            self.last_cost = None;
+        } else if self.refining {
+            let dj = self
+                .last_cost
+                .map(|c| (c - model.cost).abs() / c.max(1e-12))
+                .unwrap_or(f64::INFINITY);
+            if dj < cfg.converge_dj && last_dq < cfg.converge_dq && all_safe {
+                self.refining = false;
+                self.converged += 1;
+            }
+        }
+        self.last_cost = Some(model.cost);
+        if self.refining {
+            self.refine_ticks += 1;
+        }
+        self.refining
+    }
+}
+
+/// What every refining controller needs: the robot's kinematics and pads.
+#[derive(Clone, Debug)]
+struct Robot {
+    kin: Kinematics,
+    poses: LinkPoses,
+    pad_bodies: Vec<usize>,
+    pitches: Vec<f64>,
+    chains: Vec<Vec<usize>>,
+    lower: DVector<f64>,
+    upper: DVector<f64>,
+    stiffness: Vec<f64>,
+    model: LocalModel,
+}
+
+impl Robot {
+    fn new(hand: &HandModel, pitches: &[f64]) -> Self {
+        let kin = Kinematics::new(hand);
+        let pad_bodies: Vec<usize> = hand.pads.iter().map(|p| p.body).collect();
+        let chains = pad_bodies.iter().map(|b| kin.chain(*b).to_vec()).collect();
+        Robot {
+            model: LocalModel::new(pad_bodies.len(), hand.num_joints()),
+            kin,
+            poses: LinkPoses::default(),
+            pad_bodies,
+            pitches: pitches.to_vec(),
+            chains,
+            lower: hand.lower_limits(),
+            upper: hand.upper_limits(),
+            stiffness: hand.actuators.iter().map(|a| a.stiffness).collect(),
+        }
+    }
+
+    fn linearise(&mut self, input: &ControlInput, cfg: &ControllerConfig) -> bool {
+        if !input.q.iter().all(|v| v.is_finite()) {
+            return false;
+        }
+        self.kin.forward(input.q, &mut self.poses);
+        self.model.update(
+            &self.kin,
+            &self.poses,
+            &self.pad_bodies,
+            &self.pitches,
+            &self.stiffness,
+            input.contacts,
+            input.plan,
+            &cfg.cost,
+        );
+        self.model.cost.is_finite()
+    }
+
+    /// Δq bounds: joint limits on targets + Δq, intersected with the trust region.
+    fn bounds(&self, targets: &[f64], tr: f64) -> (DVector<f64>, DVector<f64>) {
+        let n = targets.len();
+        let lo = DVector::from_fn(n, |j, _| (self.lower[j] - targets[j]).max(-tr).min(0.0));
+        let hi = DVector::from_fn(n, |j, _| (self.upper[j] - targets[j]).min(tr).max(0.0));
+        (lo, hi)
+    }
+}
+
+fn hold(n: usize, status: ControlStatus, cost: f64) -> ControlOutput {
+    ControlOutput {
+        delta: DVector::zeros(n),
+        status,
+        cost: if cost.is_finite() { cost } else { 0.0 },
+    }
+}
+
+/// `open-loop`: holds the planned targets.
+#[derive(Clone, Debug)]
+pub struct OpenLoop {
+    n: usize,
+    rate: usize,
+}
+
+impl OpenLoop {
+    /// For `n` joints.
+    pub fn new(n: usize, cfg: &ControllerConfig) -> Self {
+        OpenLoop {
+            n,
+            rate: cfg.rate_divisor,
+        }
+    }
+}
+
+impl Controller for OpenLoop {
+    fn name(&self) -> &'static str {
+        "open-loop"
+    }
+    fn rate_divisor(&self) -> usize {
+        self.rate
+    }
+    fn control(&mut self, _input: &ControlInput) -> ControlOutput {
+        hold(self.n, ControlStatus::Hold, 0.0)
+    }
+    fn reset(&mut self) {}
+}
+
+/// `grip`: the reactive baseline. When a planned pad's slip indicator rises above
+/// `−trigger`, squeeze: push every planned pad `grip_step` along its normal through
+/// `J_cᵀ` (damped least squares), within the trust region.
+#[derive(Clone, Debug)]
+pub struct GripController {
+    cfg: ControllerConfig,
+    robot: Robot,
+}
+
+impl GripController {
+    /// For `hand`, with the pads' taxel pitches.
+    pub fn new(hand: &HandModel, pitches: &[f64], cfg: &ControllerConfig) -> Self {
+        GripController {
+            cfg: cfg.clone(),
+            robot: Robot::new(hand, pitches),
+        }
+    }
+}
+
+impl Controller for GripController {
+    fn name(&self) -> &'static str {
+        "grip"
+    }
+    fn rate_divisor(&self) -> usize {
+        self.cfg.rate_divisor
+    }
+    fn control(&mut self, input: &ControlInput) -> ControlOutput {
+        let n = input.q.len();
+        if !self.robot.linearise(input, &self.cfg) {
+            return hold(n, ControlStatus::Fallback(QpStatus::NonFiniteInput), 0.0);
+        }
+        let m = &self.robot.model;
+        let slipping = (0..m.active.len()).any(|p| m.active[p] && m.h[p] > -self.cfg.trigger);
+        if !slipping {
+            return hold(n, ControlStatus::Hold, m.cost);
+        }
+        let mut dq = DVector::zeros(n);
+        for p in 0..m.active.len() {
+            if !m.active[p] {
+                continue;
+            }
+            let jc = &m.jc[p];
+            let a = jc * jc.transpose() + nalgebra::Matrix3::identity() * 1e-4;
+            if let Some(inv) = a.try_inverse() {
+                dq += jc.transpose() * (inv * (input.contacts[p].normal * self.cfg.grip_step));
+            }
+        }
+        let (lo, hi) = self.robot.bounds(input.targets, self.cfg.trust_region);
+        let dq = dq.zip_zip_map(&lo, &hi, |v, l, h| v.clamp(l, h));
+        if !dq.iter().all(|v| v.is_finite()) {
+            return hold(n, ControlStatus::Fallback(QpStatus::NonFiniteInput), m.cost);
+        }
+        ControlOutput {
+            delta: dq,
+            status: ControlStatus::Step,
+            cost: m.cost,
+        }
+    }
+    fn reset(&mut self) {}
+}
+
+/// One projected gradient step `Δq = clamp(−α ∇J, lb, ub)` (lesson §6, with real normals
+/// and the real shear estimate).
+pub fn projected_gradient_step(
+    grad: &DVector<f64>,
+    alpha: f64,
+    lo: &DVector<f64>,
+    hi: &DVector<f64>,
+) -> DVector<f64> {
+    (-grad * alpha).zip_zip_map(lo, hi, |v, l, h| v.clamp(l, h))
+}
+
+/// `gradient`: the lesson's projected gradient step on J, under the decision flow.
+#[derive(Clone, Debug)]
+pub struct GradientController {
+    cfg: ControllerConfig,
+    robot: Robot,
+    decision: Decision,
+    h: DMatrix<f64>,
+    g: DVector<f64>,
+    last_dq: f64,
+}
+
+impl GradientController {
+    /// For `hand`, with the pads' taxel pitches.
+    pub fn new(hand: &HandModel, pitches: &[f64], cfg: &ControllerConfig) -> Self {
+        let n = hand.num_joints();
+        GradientController {
+            cfg: cfg.clone(),
+            robot: Robot::new(hand, pitches),
+            decision: Decision::default(),
+            h: DMatrix::zeros(n, n),
+            g: DVector::zeros(n),
+            last_dq: 0.0,
+        }
+    }
+
+    /// The decision state.
+    pub fn decision(&self) -> &Decision {
+        &self.decision
+    }
+}
+
+impl Controller for GradientController {
+    fn name(&self) -> &'static str {
+        "gradient"
+    }
+    fn rate_divisor(&self) -> usize {
+        self.cfg.rate_divisor
+    }
+    fn control(&mut self, input: &ControlInput) -> ControlOutput {
+        let n = input.q.len();
+        if !self.robot.linearise(input, &self.cfg) {
+            return hold(n, ControlStatus::Fallback(QpStatus::NonFiniteInput), 0.0);
+        }
+        let cost = self.robot.model.cost;
+        if !self.decision.decide(
+            &self.robot.model,
+            input,
+            &self.cfg,
+            &self.robot.pitches,
+            self.last_dq,
+        ) {
+            self.last_dq = 0.0;
+            return hold(n, ControlStatus::Hold, cost);
+        }
+        let mut cfg_cost = self.cfg.cost.clone();
+        cfg_cost.lambda = 0.0;
+        self.robot
+            .model
+            .hessian_gradient(&cfg_cost, &mut self.h, &mut self.g);
+        // The slip margin as a penalty: push h below −margin, not just below 0.
+        let m = &self.robot.model;
+        for p in 0..m.active.len() {
+            if m.active[p] && m.h[p] > -self.cfg.slip_margin && m.h[p] <= 0.0 {
+                self.g +=
+                    &m.grad_h[p] * (2.0 * self.cfg.cost.w_slip * (m.h[p] + self.cfg.slip_margin));
+            }
+        }
+        let (lo, hi) = self.robot.bounds(input.targets, self.cfg.trust_region);
+        let dq = projected_gradient_step(&self.g, self.cfg.step_size, &lo, &hi);
+        if !dq.iter().all(|v| v.is_finite()) {
+            return hold(n, ControlStatus::Fallback(QpStatus::NonFiniteInput), cost);
+        }
+        self.last_dq = dq.norm();
+        ControlOutput {
+            delta: dq,
+            status: ControlStatus::Step,
+            cost,
+        }
+    }
+    fn reset(&mut self) {
+        self.decision = Decision::default();
+        self.last_dq = 0.0;
+    }
+}
+
+/// `qp`: the lesson's local QP with linearised slip margins `h + ∇hᵀ Δq ≤ −margin`
+/// (penalised slack), joint limits and a trust region, solved with Clarabel.
+#[derive(Debug)]
+pub struct QpController {
+    cfg: ControllerConfig,
+    robot: Robot,
+    decision: Decision,
+    qp: LocalQp,
+    data: QpData,
+    balance: nalgebra::Matrix3xX<f64>,
+    last_dq: f64,
+    /// Solves per status.
+    pub statuses: std::collections::BTreeMap<QpStatus, u64>,
+}
+
+impl QpController {
+    /// For `hand`, with the pads' taxel pitches.
+    pub fn new(hand: &HandModel, pitches: &[f64], cfg: &ControllerConfig) -> Self {
+        let robot = Robot::new(hand, pitches);
+        let n = hand.num_joints();
+        let m = robot.pad_bodies.len();
+        let qp = LocalQp::new(n, robot.chains.clone());
+        QpController {
+            cfg: cfg.clone(),
+            decision: Decision::default(),
+            qp,
+            data: QpData {
+                h: DMatrix::zeros(n, n),
+                g: DVector::zeros(n),
+                lower: DVector::zeros(n),
+                upper: DVector::zeros(n),
+                slip_rows: vec![None; m],
+                slack_quadratic: cfg.slack_weights.0,
+                slack_linear: cfg.slack_weights.1,
+                balance: None,
+            },
+            balance: nalgebra::Matrix3xX::zeros(n),
+            robot,
+            last_dq: 0.0,
+            statuses: Default::default(),
+        }
+    }
+
+    /// The decision state.
+    pub fn decision(&self) -> &Decision {
+        &self.decision
+    }
+
+    /// The QP data of the last solve (for checks).
+    pub fn last_data(&self) -> &QpData {
+        &self.data
+    }
+
+    /// The QP (for checks).
+    pub fn qp(&self) -> &LocalQp {
+        &self.qp
+    }
+}
+
+impl Controller for QpController {
+    fn name(&self) -> &'static str {
+        "qp"
+    }
+    fn rate_divisor(&self) -> usize {
+        self.cfg.rate_divisor
+    }
+    fn control(&mut self, input: &ControlInput) -> ControlOutput {
+        let n = input.q.len();
+        if !self.robot.linearise(input, &self.cfg) {
+            *self.statuses.entry(QpStatus::NonFiniteInput).or_default() += 1;
+            return hold(n, ControlStatus::Fallback(QpStatus::NonFiniteInput), 0.0);
+        }
+        let cost = self.robot.model.cost;
+        if !self.decision.decide(
+            &self.robot.model,
+            input,
+            &self.cfg,
+            &self.robot.pitches,
+            self.last_dq,
+        ) {
+            self.last_dq = 0.0;
+            return hold(n, ControlStatus::Hold, cost);
+        }
+        let m = &self.robot.model;
+        m.hessian_gradient(&self.cfg.cost, &mut self.data.h, &mut self.data.g);
+        let (lo, hi) = self.robot.bounds(input.targets, self.cfg.trust_region);
+        self.data.lower = lo;
+        self.data.upper = hi;
+        for p in 0..m.active.len() {
+            // Ask for the margin, but for at most `max_dh` of it per tick: the linear force
+            // model overestimates what a push does to a free object (series compliance).
+            let rhs = (-self.cfg.slip_margin - m.h[p]).max(-self.cfg.max_dh);
+            self.data.slip_rows[p] = m.active[p].then(|| (m.grad_h[p].clone(), rhs));
+        }
+        self.data.balance = if self.cfg.balance {
+            m.balance(input.contacts, &mut self.balance);
+            Some((self.balance.clone(), self.cfg.balance_tolerance))
+        } else {
+            None
+        };
+        let sol = self.qp.solve(&self.data);
+        *self.statuses.entry(sol.status).or_default() += 1;
+        let status = match sol.status {
+            QpStatus::Solved => ControlStatus::Solved,
+            QpStatus::AlmostSolved => ControlStatus::AlmostSolved,
+            other => {
+                self.last_dq = 0.0;
+                return hold(n, ControlStatus::Fallback(other), cost);
+            }
+        };
+        self.last_dq = sol.dq.norm();
+        ControlOutput {
+            delta: sol.dq,
+            status,
+            cost,
+        }
+    }
+    fn reset(&mut self) {
+        self.decision = Decision::default();
+        self.last_dq = 0.0;
+    }
+}
+
+/// Builds a controller by name (`open-loop`, `grip`, `gradient`, `qp`); `None` for an
+/// unknown name.
+pub fn by_name(
+    name: &str,
+    hand: &HandModel,
+    pitches: &[f64],
+    cfg: &ControllerConfig,
+) -> Option<Box<dyn Controller>> {
+    Some(match name {
+        "open-loop" => Box::new(OpenLoop::new(hand.num_joints(), cfg)),
+        "grip" => Box::new(GripController::new(hand, pitches, cfg)),
+        "gradient" => Box::new(GradientController::new(hand, pitches, cfg)),
+        "qp" => Box::new(QpController::new(hand, pitches, cfg)),
+        _ => return None,
+    })
+}

@@ -1,0 +1,91 @@
+//! Refinement controllers: the lesson's local QP (Clarabel), its projected gradient step,
+//! and two baselines, behind one interface.
+//!
+//! A controller sees a [`ControlInput`]: time, measured joint angles, current joint
+//! targets, contact estimates and the plan. Nothing else: no world, no ground truth. It
+//! returns a change of the joint targets and what it did.
+
+mod controllers;
+mod cost;
+mod qp;
+
+pub use controllers::{
+    CONTROLLER_NAMES, ControllerConfig, Decision, GradientController, GripController, OpenLoop,
+    QpController, by_name, projected_gradient_step,
+};
+pub use cost::{CostConfig, GraspPlan, LocalModel};
+pub use qp::{LocalQp, QpData, QpSolution, QpStatus};
+
+use crate::estimate::ContactEstimate;
+use nalgebra::DVector;
+
+/// What a controller is given at a control tick.
+#[derive(Clone, Copy, Debug)]
+pub struct ControlInput<'a> {
+    /// Time since the start of the trial's main phase, s.
+    pub time: f64,
+    /// Measured joint angles.
+    pub q: &'a [f64],
+    /// Current joint targets.
+    pub targets: &'a [f64],
+    /// Contact estimates per pad (palm frame), averaged over the control period.
+    pub contacts: &'a [ContactEstimate],
+    /// The planned grasp.
+    pub plan: &'a GraspPlan,
+}
+
+/// What a controller did at a tick.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum ControlStatus {
+    /// Held the targets (nothing called for refinement, or converged).
+    Hold,
+    /// Applied a step (gradient, grip).
+    Step,
+    /// QP solved.
+    Solved,
+    /// QP almost solved (accepted).
+    AlmostSolved,
+    /// The solve failed or the inputs were not finite: held the targets (the safe action).
+    Fallback(QpStatus),
+}
+
+impl ControlStatus {
+    /// Short name for tables and CSV.
+    pub fn name(&self) -> &'static str {
+        match self {
+            ControlStatus::Hold => "hold",
+            ControlStatus::Step => "step",
+            ControlStatus::Solved => "solved",
+            ControlStatus::AlmostSolved => "almost_solved",
+            ControlStatus::Fallback(QpStatus::Infeasible) => "fallback_infeasible",
+            ControlStatus::Fallback(QpStatus::NumericalError) => "fallback_numerical",
+            ControlStatus::Fallback(QpStatus::MaxIterations) => "fallback_max_iterations",
+            ControlStatus::Fallback(QpStatus::NonFiniteInput) => "fallback_non_finite",
+            ControlStatus::Fallback(QpStatus::SetupFailed) => "fallback_setup",
+            ControlStatus::Fallback(_) => "fallback",
+        }
+    }
+}
+
+/// A controller's answer.
+#[derive(Clone, Debug)]
+pub struct ControlOutput {
+    /// Change of the joint targets (always finite; zero on hold or fallback).
+    pub delta: DVector<f64>,
+    /// What happened.
+    pub status: ControlStatus,
+    /// Cost J at this tick (before the step).
+    pub cost: f64,
+}
+
+/// The interface of every controller.
+pub trait Controller: Send {
+    /// Its name (`open-loop`, `grip`, `gradient`, `qp`).
+    fn name(&self) -> &'static str;
+    /// Control rate as a divisor of the physics rate.
+    fn rate_divisor(&self) -> usize;
+    /// One control tick.
+    fn control(&mut self, input: &ControlInput) -> ControlOutput;
+    /// Forgets all state (a new trial).
+    fn reset(&mut self);
+}

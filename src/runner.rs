@@ -1,0 +1,406 @@
+//! The closed loop of one trial: close the hand on the object, settle, record the plan,
+//! then run the perturbation timeline with a controller in the loop, and score it.
+//!
+//! Per physics step: physics → ground truth → taxel synthesis → sensors → estimates
+//! (averaged over the control period). Per control tick: decide → solve → move the joint
+//! targets. Ground truth feeds the synthesis and the metrics, never the controller.
+
+use crate::estimate::{ContactEstimate, EstimatorConfig, Perception};
+use crate::grasp::{GraspSetup, HoldTest};
+use crate::metrics::{EstimationError, SlipConfusion};
+use crate::model::HandModel;
+use crate::refine::{ControlInput, ControlStatus, Controller, GraspPlan};
+use crate::sim::{GroundTruth, SimError, StepStatus, World, WorldConfig};
+use crate::tactile::{SensorModel, TactileSystem};
+use nalgebra::{DVector, Vector3};
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+/// A change of the world at a time of the main phase (t = 0 when the plan is recorded).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Perturbation {
+    /// Adds `mass` kg to the object at `time` s.
+    Payload {
+        /// When, s.
+        time: f64,
+        /// Added mass, kg.
+        mass: f64,
+    },
+    /// A force (N, world frame) on the object's centre of mass during `[start, end)` s.
+    Force {
+        /// Start, s.
+        start: f64,
+        /// End, s.
+        end: f64,
+        /// Force, N.
+        force: Vector3<f64>,
+    },
+    /// Sets the object's friction coefficient at `time` s.
+    Friction {
+        /// When, s.
+        time: f64,
+        /// New coefficient.
+        mu: f64,
+    },
+}
+
+/// Everything about a trial except the controller.
+#[derive(Clone, Debug)]
+pub struct TrialConfig {
+    /// Integration settings (the ground is added for the closing phase).
+    pub world: WorldConfig,
+    /// The sensor model of every pad.
+    pub sensor: SensorModel,
+    /// Estimator settings.
+    pub estimator: EstimatorConfig,
+    /// Seed of the trial's random streams.
+    pub seed: u64,
+    /// Closing-phase timing (close, squeeze on the table, settle after the table goes).
+    pub closing: HoldTest,
+    /// Length of the main phase, s.
+    pub duration: f64,
+    /// The timeline.
+    pub perturbations: Vec<Perturbation>,
+    /// The object counts as dropped when it has moved this far from where the plan had it
+    /// (in the palm frame), m (default 0.05).
+    pub drop_distance: f64,
+}
+
+impl Default for TrialConfig {
+    fn default() -> Self {
+        TrialConfig {
+            world: WorldConfig::default(),
+            sensor: SensorModel::default(),
+            estimator: EstimatorConfig::default(),
+            seed: 0,
+            closing: HoldTest::default(),
+            duration: 2.0,
+            perturbations: Vec::new(),
+            drop_distance: 0.05,
+        }
+    }
+}
+
+/// One control tick's record.
+#[derive(Clone, Debug)]
+pub struct TickRecord {
+    /// Time in the main phase, s.
+    pub time: f64,
+    /// Averaged estimates per pad (palm frame).
+    pub estimates: Vec<ContactEstimate>,
+    /// Estimation error per pad.
+    pub errors: Vec<EstimationError>,
+    /// Object displacement in the palm frame since t = 0, m.
+    pub slip: f64,
+    /// Minimum true friction margin over the planned pads in contact, N (NaN-free: 0
+    /// when no pad touches).
+    pub min_true_margin: f64,
+    /// Cost J.
+    pub cost: f64,
+    /// |Δq| applied, rad.
+    pub dq_norm: f64,
+    /// What the controller did.
+    pub status: ControlStatus,
+    /// Wall time of the controller call, µs (not deterministic: never compared).
+    pub control_us: f64,
+}
+
+/// How a trial ended.
+#[derive(Clone, Debug)]
+pub struct TrialOutcome {
+    /// The controller's name.
+    pub controller: String,
+    /// Not dropped and not diverged.
+    pub held: bool,
+    /// The object left the hand (moved more than `drop_distance`).
+    pub dropped: bool,
+    /// The physics diverged.
+    pub diverged: bool,
+    /// Largest object displacement in the palm frame during the main phase, m.
+    pub max_slip: f64,
+    /// Final displacement, m.
+    pub final_slip: f64,
+    /// Per perturbation time: the earliest later time at which the minimum true margin was
+    /// above zero (None: never).
+    pub margin_recovered_at: Vec<Option<f64>>,
+    /// Controller statuses, counted.
+    pub statuses: BTreeMap<ControlStatus, u64>,
+    /// Slip-flag confusion over all ticks and pads.
+    pub slip_confusion: SlipConfusion,
+    /// Records, one per control tick.
+    pub ticks: Vec<TickRecord>,
+    /// Physics steps of the main phase.
+    pub steps: u64,
+    /// Wall time of the main phase, s.
+    pub wall_time: f64,
+    /// Wall time spent in physics stepping, s.
+    pub physics_time: f64,
+    /// Wall time spent in the controller, s.
+    pub control_time: f64,
+}
+
+/// Runs one trial.
+pub fn run_trial(
+    hand: &HandModel,
+    setup: &GraspSetup,
+    cfg: &TrialConfig,
+    controller: &mut dyn Controller,
+) -> Result<TrialOutcome, SimError> {
+    let mut tactile =
+        TactileSystem::new(hand, &cfg.sensor, cfg.seed).map_err(|msg| SimError::Config {
+            field: "sensor",
+            msg,
+        })?;
+    cfg.estimator.validate().map_err(|msg| SimError::Config {
+        field: "estimator",
+        msg,
+    })?;
+    let mut perception = Perception::new(hand, &tactile.synth.pads, &cfg.estimator);
+    let mut world_cfg = cfg.world.clone();
+    world_cfg.ground.get_or_insert(Default::default());
+    let mut world = World::new(&world_cfg, hand, &setup.placement)?;
+    let obj = world.add_object(&setup.object)?;
+    let n = hand.num_joints();
+    let mut truth = GroundTruth::default();
+    let mut q = vec![0.0; n];
+    let mut diverged = false;
+
+    // Closing phase, open loop: ramp, squeeze on the table, tare, remove the table, settle.
+    let dt = world.dt();
+    let steps = |t: f64| (t / dt).round() as u64;
+    let open = setup
+        .placement
+        .q0
+        .clone()
+        .unwrap_or_else(|| hand.poses["open"].clone());
+    let n_close = steps(cfg.closing.close_time).max(1);
+    let total_closing = n_close + steps(cfg.closing.squeeze_time) + steps(cfg.closing.settle_time);
+    let tare_at = n_close + steps(cfg.closing.squeeze_time);
+    for i in 0..total_closing {
+        if i < n_close {
+            let s = (i + 1) as f64 / n_close as f64;
+            world.set_joint_targets((&open * (1.0 - s) + &setup.grasp * s).as_slice())?;
+        }
+        if i == tare_at {
+            perception.tare();
+            world.remove_ground();
+        }
+        if world.step() == StepStatus::Diverged {
+            diverged = true;
+            break;
+        }
+        world.ground_truth_into(&mut truth);
+        tactile.step(&world, &truth);
+        world.read_joint_positions(&mut q);
+        perception.update(&q, tactile.readings());
+    }
+    let plan = GraspPlan::from_estimates(perception.estimates());
+    let palm0 = world.palm_pose();
+    let obj0 = palm0.inverse() * world.object_pose(obj);
+
+    // Main phase.
+    let rate = controller.rate_divisor().max(1) as u64;
+    let n_main = steps(cfg.duration);
+    let mut targets: Vec<f64> = world.joint_targets().to_vec();
+    let pads = hand.pads.len();
+    let mut acc = vec![Accum::default(); pads];
+    let mut ticks = Vec::new();
+    let mut statuses = BTreeMap::new();
+    let mut confusion = SlipConfusion::default();
+    let (mut max_slip, mut final_slip) = (0.0f64, 0.0);
+    let mut dropped = false;
+    let perturb_times: Vec<f64> = cfg
+        .perturbations
+        .iter()
+        .map(|p| match p {
+            Perturbation::Payload { time, .. } | Perturbation::Friction { time, .. } => *time,
+            Perturbation::Force { start, .. } => *start,
+        })
+        .collect();
+    let mut recovered: Vec<Option<f64>> = vec![None; perturb_times.len()];
+    let mut applied = vec![false; cfg.perturbations.len()];
+    let (mut physics_time, mut control_time) = (0.0, 0.0);
+    let start = Instant::now();
+    let mut step_count = 0;
+    for i in 0..n_main {
+        if diverged {
+            break;
+        }
+        let t = i as f64 * dt;
+        // Timeline.
+        let mut force = Vector3::zeros();
+        for (k, p) in cfg.perturbations.iter().enumerate() {
+            match p {
+                Perturbation::Payload { time, mass } if !applied[k] && t >= *time => {
+                    world.add_object_mass(obj, *mass)?;
+                    applied[k] = true;
+                }
+                Perturbation::Friction { time, mu } if !applied[k] && t >= *time => {
+                    world.set_object_friction(obj, *mu)?;
+                    applied[k] = true;
+                }
+                Perturbation::Force {
+                    start,
+                    end,
+                    force: f,
+                } if t >= *start && t < *end => force += f,
+                _ => {}
+            }
+        }
+        world.set_object_external_wrench(obj, force, Vector3::zeros());
+        let t0 = Instant::now();
+        let status = world.step();
+        physics_time += t0.elapsed().as_secs_f64();
+        step_count += 1;
+        if status == StepStatus::Diverged {
+            diverged = true;
+            break;
+        }
+        world.ground_truth_into(&mut truth);
+        tactile.step(&world, &truth);
+        world.read_joint_positions(&mut q);
+        let est = perception.update(&q, tactile.readings());
+        for (a, e) in acc.iter_mut().zip(est) {
+            a.add(e);
+        }
+        let palm = world.palm_pose();
+        let rel = palm.inverse() * world.object_pose(obj);
+        let slip = (rel.translation.vector - obj0.translation.vector).norm();
+        max_slip = max_slip.max(slip);
+        final_slip = slip;
+        if slip > cfg.drop_distance {
+            dropped = true;
+            break;
+        }
+        if (i + 1) % rate != 0 {
+            continue;
+        }
+        // Control tick on the period's mean estimates.
+        let mean: Vec<ContactEstimate> = acc.iter_mut().map(|a| a.take(cfg.estimator.mu)).collect();
+        let input = ControlInput {
+            time: t + dt,
+            q: &q,
+            targets: &targets,
+            contacts: &mean,
+            plan: &plan,
+        };
+        let tc = Instant::now();
+        let out = controller.control(&input);
+        let us = tc.elapsed().as_secs_f64();
+        control_time += us;
+        *statuses.entry(out.status).or_insert(0) += 1;
+        let dq = if out.delta.iter().all(|v| v.is_finite()) && out.delta.len() == n {
+            out.delta
+        } else {
+            DVector::zeros(n)
+        };
+        for j in 0..n {
+            targets[j] += dq[j];
+        }
+        world.set_joint_targets(&targets)?;
+        targets.copy_from_slice(world.joint_targets());
+        let errors: Vec<EstimationError> = (0..pads)
+            .map(|p| EstimationError::of(&mean[p], &truth.pads[p], &palm))
+            .collect();
+        for e in &errors {
+            confusion.add(e);
+        }
+        let margins: Vec<f64> = (0..pads)
+            .filter(|p| plan.c_des[*p].is_some() && truth.pads[*p].in_contact)
+            .map(|p| errors[p].true_gamma)
+            .collect();
+        let min_true_margin = margins.iter().copied().fold(f64::INFINITY, f64::min);
+        let min_true_margin = if min_true_margin.is_finite() {
+            min_true_margin
+        } else {
+            0.0
+        };
+        for (k, &tp) in perturb_times.iter().enumerate() {
+            if recovered[k].is_none() && t + dt > tp && min_true_margin > 0.0 && !margins.is_empty()
+            {
+                recovered[k] = Some(t + dt);
+            }
+        }
+        ticks.push(TickRecord {
+            time: t + dt,
+            estimates: mean,
+            errors,
+            slip,
+            min_true_margin,
+            cost: out.cost,
+            dq_norm: dq.norm(),
+            status: out.status,
+            control_us: us * 1e6,
+        });
+    }
+    Ok(TrialOutcome {
+        controller: controller.name().to_string(),
+        held: !dropped && !diverged,
+        dropped,
+        diverged,
+        max_slip,
+        final_slip,
+        margin_recovered_at: recovered,
+        statuses,
+        slip_confusion: confusion,
+        ticks,
+        steps: step_count,
+        wall_time: start.elapsed().as_secs_f64(),
+        physics_time,
+        control_time,
+    })
+}
+
+/// Running mean of estimates over a control period.
+#[derive(Clone, Debug, Default)]
+struct Accum {
+    n: usize,
+    contact: usize,
+    f_n: f64,
+    cop: Vector3<f64>,
+    cop_pad: Vector3<f64>,
+    normal: Vector3<f64>,
+    f_t: Vector3<f64>,
+    lit: usize,
+}
+
+impl Accum {
+    fn add(&mut self, e: &ContactEstimate) {
+        self.n += 1;
+        if e.in_contact {
+            self.contact += 1;
+            self.f_n += e.f_n;
+            self.cop += e.cop.coords;
+            self.cop_pad += e.cop_pad.coords;
+            self.normal += e.normal;
+            self.f_t += e.f_t;
+            self.lit += e.lit;
+        }
+    }
+
+    /// The mean over the samples in contact (in contact if most samples were), with γ and h
+    /// recomputed from the means at friction `mu`; and reset.
+    fn take(&mut self, mu: f64) -> ContactEstimate {
+        let mut out = ContactEstimate::default();
+        if self.contact * 2 > self.n && self.contact > 0 {
+            let k = self.contact as f64;
+            let f_n = self.f_n / k;
+            let f_t = self.f_t / k;
+            out = ContactEstimate {
+                in_contact: true,
+                f_n,
+                cop: nalgebra::Point3::from(self.cop / k),
+                cop_pad: nalgebra::Point3::from(self.cop_pad / k),
+                normal: (self.normal / k)
+                    .try_normalize(1e-12)
+                    .unwrap_or(Vector3::z()),
+                f_t,
+                gamma: crate::estimate::friction_margin(mu, f_n, f_t.norm()),
+                h: crate::estimate::slip_indicator(mu, f_n, f_t.norm()),
+                lit: self.lit / self.contact,
+            };
+        }
+        *self = Accum::default();
+        out
+    }
+}
