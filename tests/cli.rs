@@ -60,8 +60,15 @@ fn compare_rejects_unknown_controllers_and_bad_values() {
     ] {
         let (code, out, err) = tg(&args);
         assert_eq!(code, 2, "{args:?}: {out}{err}");
-        assert_eq!(err.lines().filter(|l| l.starts_with("error")).count(), 1, "{err}");
+        assert_eq!(
+            err.lines().filter(|l| l.starts_with("error")).count(),
+            1,
+            "{err}"
+        );
     }
     let (_, _, err) = tg(&["compare", "--controllers", "pid"]);
-    assert!(err.contains("'pid'") && err.contains("open-loop, grip, gradient, qp"), "{err}");
+    assert!(
+        err.contains("'pid'") && err.contains("open-loop, grip, gradient, qp"),
+        "{err}"
+    );
 }

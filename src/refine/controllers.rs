@@ -45,6 +45,9 @@ pub struct ControllerConfig {
     pub balance_tolerance: f64,
     /// Largest decrease of h the QP asks for in one tick (default 0.05).
     pub max_dh: f64,
+    /// Learn each pad's grip stiffness online from the force change after each push
+    /// (default true); otherwise use the servo model only.
+    pub learn_stiffness: bool,
 }
 
 impl Default for ControllerConfig {
@@ -64,6 +67,7 @@ impl Default for ControllerConfig {
             balance: true,
             balance_tolerance: 0.02,
             max_dh: 0.05,
+            learn_stiffness: true,
         }
     }
 }
@@ -441,6 +445,10 @@ pub struct QpController {
     data: QpData,
     balance: nalgebra::Matrix3xX<f64>,
     last_dq: f64,
+    /// Online grip stiffness per pad (N/m), learnt from ΔF_n against the commanded push.
+    k_online: Vec<Option<f64>>,
+    /// Last tick's commanded normal push per pad (m) and normal force (N).
+    last_push: Vec<Option<(f64, f64)>>,
     /// Solves per status.
     pub statuses: std::collections::BTreeMap<QpStatus, u64>,
 }
@@ -469,6 +477,8 @@ impl QpController {
             balance: nalgebra::Matrix3xX::zeros(n),
             robot,
             last_dq: 0.0,
+            k_online: vec![None; m],
+            last_push: vec![None; m],
             statuses: Default::default(),
         }
     }
@@ -513,6 +523,9 @@ impl Controller for QpController {
             self.last_dq = 0.0;
             return hold(n, ControlStatus::Hold, cost);
         }
+        if self.cfg.learn_stiffness {
+            self.learn_stiffness(input);
+        }
         let m = &self.robot.model;
         m.hessian_gradient(&self.cfg.cost, &mut self.data.h, &mut self.data.g);
         let (lo, hi) = self.robot.bounds(input.targets, self.cfg.trust_region);
@@ -541,6 +554,13 @@ impl Controller for QpController {
             }
         };
         self.last_dq = sol.dq.norm();
+        let m = &self.robot.model;
+        for p in 0..m.active.len() {
+            self.last_push[p] = m.active[p].then(|| {
+                let u = input.contacts[p].normal.dot(&(&m.jc[p] * &sol.dq));
+                (u, input.contacts[p].f_n)
+            });
+        }
         ControlOutput {
             delta: sol.dq,
             status,
@@ -550,6 +570,37 @@ impl Controller for QpController {
     fn reset(&mut self) {
         self.decision = Decision::default();
         self.last_dq = 0.0;
+        self.k_online.iter_mut().for_each(|k| *k = None);
+        self.last_push.iter_mut().for_each(|k| *k = None);
+    }
+}
+
+impl QpController {
+    /// Updates each pad's grip stiffness from the force change that followed the last push
+    /// (`k ← 0.8 k + 0.2 ΔF_n / u`, clamped to [0.1, 10] × the servo model), and rescales
+    /// the model's ∇h and stiffness with it.
+    fn learn_stiffness(&mut self, input: &ControlInput) {
+        let m = &mut self.robot.model;
+        for p in 0..m.active.len() {
+            if !m.active[p] {
+                self.last_push[p] = None;
+                continue;
+            }
+            let servo = m.stiffness[p];
+            if let Some((u, f_prev)) = self.last_push[p]
+                && u.abs() > 2e-5
+                && servo > 0.0
+            {
+                let sample =
+                    ((input.contacts[p].f_n - f_prev) / u).clamp(0.1 * servo, 10.0 * servo);
+                let k = self.k_online[p].map_or(sample, |k| 0.8 * k + 0.2 * sample);
+                self.k_online[p] = Some(k);
+            }
+            if let Some(k) = self.k_online[p] {
+                m.grad_h[p] *= k / servo;
+                m.stiffness[p] = k;
+            }
+        }
     }
 }
 
