@@ -420,7 +420,6 @@ impl Perception {
 mod hysteresis_tests {
     use super::*;
     use crate::model::TaxelGrid;
-    use crate::tactile::TaxelLayout;
 
     #[test]
     fn the_contact_flag_switches_on_and_off_at_different_forces() {
@@ -430,15 +429,7 @@ mod hysteresis_tests {
             cols: 2,
             ..Default::default()
         };
-        let pad = PadGeometry {
-            name: "p".into(),
-            body: 0,
-            shapes: vec![0],
-            pose_in_body: Isometry3::identity(),
-            shape: shape.clone(),
-            grid,
-            layout: TaxelLayout::new(&shape, &grid),
-        };
+        let pad = PadGeometry::standalone("p", shape, grid);
         let cfg = EstimatorConfig {
             contact_on: 0.05,
             contact_off: 0.02,

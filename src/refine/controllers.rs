@@ -230,6 +230,31 @@ impl Robot {
         self.model.cost.is_finite()
     }
 
+    /// Linearises and runs the decision flow: `Ok(cost)` to refine, `Err(output)` to return
+    /// at once (hold, or a fallback on non-finite input).
+    fn prepare(
+        &mut self,
+        decision: &mut Decision,
+        input: &ControlInput,
+        cfg: &ControllerConfig,
+        last_dq: &mut f64,
+    ) -> Result<f64, ControlOutput> {
+        let n = input.q.len();
+        if !self.linearise(input, cfg) {
+            return Err(hold(
+                n,
+                ControlStatus::Fallback(QpStatus::NonFiniteInput),
+                0.0,
+            ));
+        }
+        let cost = self.model.cost;
+        if !decision.decide(&self.model, input, cfg, &self.pitches, *last_dq) {
+            *last_dq = 0.0;
+            return Err(hold(n, ControlStatus::Hold, cost));
+        }
+        Ok(cost)
+    }
+
     /// Δq bounds: joint limits on targets + Δq, intersected with the trust region.
     fn bounds(&self, targets: &[f64], tr: f64) -> (DVector<f64>, DVector<f64>) {
         let n = targets.len();
@@ -389,20 +414,13 @@ impl Controller for GradientController {
     }
     fn control(&mut self, input: &ControlInput) -> ControlOutput {
         let n = input.q.len();
-        if !self.robot.linearise(input, &self.cfg) {
-            return hold(n, ControlStatus::Fallback(QpStatus::NonFiniteInput), 0.0);
-        }
-        let cost = self.robot.model.cost;
-        if !self.decision.decide(
-            &self.robot.model,
-            input,
-            &self.cfg,
-            &self.robot.pitches,
-            self.last_dq,
-        ) {
-            self.last_dq = 0.0;
-            return hold(n, ControlStatus::Hold, cost);
-        }
+        let cost = match self
+            .robot
+            .prepare(&mut self.decision, input, &self.cfg, &mut self.last_dq)
+        {
+            Ok(c) => c,
+            Err(out) => return out,
+        };
         let mut cfg_cost = self.cfg.cost.clone();
         cfg_cost.lambda = 0.0;
         self.robot
@@ -508,21 +526,18 @@ impl Controller for QpController {
     }
     fn control(&mut self, input: &ControlInput) -> ControlOutput {
         let n = input.q.len();
-        if !self.robot.linearise(input, &self.cfg) {
-            *self.statuses.entry(QpStatus::NonFiniteInput).or_default() += 1;
-            return hold(n, ControlStatus::Fallback(QpStatus::NonFiniteInput), 0.0);
-        }
-        let cost = self.robot.model.cost;
-        if !self.decision.decide(
-            &self.robot.model,
-            input,
-            &self.cfg,
-            &self.robot.pitches,
-            self.last_dq,
-        ) {
-            self.last_dq = 0.0;
-            return hold(n, ControlStatus::Hold, cost);
-        }
+        let cost = match self
+            .robot
+            .prepare(&mut self.decision, input, &self.cfg, &mut self.last_dq)
+        {
+            Ok(c) => c,
+            Err(out) => {
+                if let ControlStatus::Fallback(s) = out.status {
+                    *self.statuses.entry(s).or_default() += 1;
+                }
+                return out;
+            }
+        };
         if self.cfg.learn_stiffness {
             self.learn_stiffness(input);
         }

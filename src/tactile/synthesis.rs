@@ -85,6 +85,19 @@ impl PadGeometry {
             .collect()
     }
 
+    /// A pad on body 0 at the body origin (for rigs and unit tests).
+    pub fn standalone(name: &str, shape: PadShape, grid: TaxelGrid) -> Self {
+        PadGeometry {
+            name: name.into(),
+            body: 0,
+            shapes: vec![0],
+            pose_in_body: Isometry3::identity(),
+            layout: TaxelLayout::new(&shape, &grid),
+            shape,
+            grid,
+        }
+    }
+
     /// Skin foundation stiffness `E / t`, Pa/m.
     pub fn skin_stiffness(&self) -> f64 {
         self.grid.modulus / self.grid.skin_thickness
@@ -385,16 +398,7 @@ mod shift_tests {
             radius: 0.012,
             half_angle: 0.6,
         };
-        let pad = PadGeometry {
-            name: "p".into(),
-            body: 0,
-            shapes: vec![0],
-            pose_in_body: Isometry3::identity(),
-            shape: shape.clone(),
-            grid,
-            layout: TaxelLayout::new(&shape, &grid),
-        };
-        let mut s = Synthesizer::from_pads(vec![pad]);
+        let mut s = Synthesizer::from_pads(vec![PadGeometry::standalone("p", shape, grid)]);
         let cube = Cuboid::new(Vector::new(0.02, 0.02, 0.01));
         // The cube's bottom face 0.1 mm into the sphere top.
         let obj = Pose::from_translation(Vector::new(0.0, 0.0, 0.012 + 0.01 - 1e-4));
