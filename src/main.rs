@@ -156,8 +156,8 @@ fn compare(payload: f64, duration: f64, controllers: &[String]) -> Result<bool, 
     };
     println!("payload +{payload} kg at 0.2 s on the 0.1 kg cube, {duration} s");
     println!(
-        "{:<10} {:>5} {:>14} {:>16}  statuses",
-        "controller", "held", "max slip (mm)", "control (us/tick)"
+        "{:<10} {:>5} {:>14} {:>17} {:>12}  statuses",
+        "controller", "held", "max slip (mm)", "control (us/tick)", "ctl/physics"
     );
     let mut all = true;
     for name in controllers {
@@ -170,11 +170,12 @@ fn compare(payload: f64, duration: f64, controllers: &[String]) -> Result<bool, 
             .map(|(k, v)| format!("{}={v}", k.name()))
             .collect();
         println!(
-            "{:<10} {:>5} {:>14.2} {:>16.1}  {}",
+            "{:<10} {:>5} {:>14.2} {:>17.1} {:>11.1}%  {}",
             name,
             if o.held { "yes" } else { "no" },
             o.max_slip * 1e3,
             o.control_time / o.ticks.len().max(1) as f64 * 1e6,
+            100.0 * o.control_time / o.physics_time.max(1e-12),
             st.join(" ")
         );
     }
