@@ -77,8 +77,8 @@ enum Command {
     ///   tactile-grasp compare --payload 0.15 --controllers open-loop,qp
     #[command(verbatim_doc_comment)]
     Compare {
-        /// Added mass, kg.
-        #[arg(long, default_value_t = 0.25)]
+        /// Added mass, kg (default 0.2: the cube's mass triples).
+        #[arg(long, default_value_t = 0.2)]
         payload: f64,
         /// Main-phase duration, s.
         #[arg(long, default_value_t = 2.0)]

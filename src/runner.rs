@@ -44,6 +44,13 @@ pub enum Perturbation {
     },
 }
 
+/// How long the minimum true margin must stay positive to count as recovered, s.
+pub const RECOVERY_HOLD: f64 = 0.2;
+
+/// The margin that counts as positive, N: a sliding contact sits exactly on the cone, where
+/// Rapier's friction clamp leaves a margin of rounding error.
+pub const RECOVERY_MARGIN: f64 = 0.01;
+
 /// Everything about a trial except the controller.
 #[derive(Clone, Debug)]
 pub struct TrialConfig {
@@ -116,12 +123,17 @@ pub struct TrialOutcome {
     pub dropped: bool,
     /// The physics diverged.
     pub diverged: bool,
-    /// Largest object displacement in the palm frame during the main phase, m.
+    /// Largest object displacement in the palm frame during the main phase, m (contact
+    /// slip plus the hand's own compliance: servo-held fingers deflect under load).
     pub max_slip: f64,
+    /// Largest sliding distance accumulated at one pad during the main phase, m: the
+    /// integral of the true tangential slip speed at its contact (slip proper).
+    pub contact_slip: f64,
     /// Final displacement, m.
     pub final_slip: f64,
-    /// Per perturbation time: the earliest later time at which the minimum true margin was
-    /// above zero (None: never).
+    /// Per perturbation: the earliest time at or after it from which the minimum true
+    /// friction margin stays above [`RECOVERY_MARGIN`] for [`RECOVERY_HOLD`] s (or to the end
+    /// of the trial); `None`: never.
     pub margin_recovered_at: Vec<Option<f64>>,
     /// Controller statuses, counted.
     pub statuses: BTreeMap<ControlStatus, u64>,
@@ -209,6 +221,7 @@ pub fn run_trial(
     let mut confusion = SlipConfusion::default();
     let (mut max_slip, mut final_slip) = (0.0f64, 0.0);
     let mut dropped = false;
+    let mut sliding = vec![0.0f64; pads];
     let perturb_times: Vec<f64> = cfg
         .perturbations
         .iter()
@@ -217,7 +230,6 @@ pub fn run_trial(
             Perturbation::Force { start, .. } => *start,
         })
         .collect();
-    let mut recovered: Vec<Option<f64>> = vec![None; perturb_times.len()];
     let mut applied = vec![false; cfg.perturbations.len()];
     let (mut physics_time, mut control_time) = (0.0, 0.0);
     let start = Instant::now();
@@ -257,6 +269,11 @@ pub fn run_trial(
             break;
         }
         world.ground_truth_into(&mut truth);
+        for (s, pc) in sliding.iter_mut().zip(&truth.pads) {
+            if pc.in_contact && pc.contact.normal_force > 0.0 {
+                *s += pc.contact.slip_velocity.norm() * dt;
+            }
+        }
         tactile.step(&world, &truth);
         world.read_joint_positions(&mut q);
         let est = perception.update(&q, tactile.readings());
@@ -315,12 +332,6 @@ pub fn run_trial(
         } else {
             0.0
         };
-        for (k, &tp) in perturb_times.iter().enumerate() {
-            if recovered[k].is_none() && t + dt > tp && min_true_margin > 0.0 && !margins.is_empty()
-            {
-                recovered[k] = Some(t + dt);
-            }
-        }
         ticks.push(TickRecord {
             time: t + dt,
             estimates: mean,
@@ -333,12 +344,17 @@ pub fn run_trial(
             control_us: us * 1e6,
         });
     }
+    let recovered = perturb_times
+        .iter()
+        .map(|&tp| recovery_time(&ticks, tp))
+        .collect();
     Ok(TrialOutcome {
         controller: controller.name().to_string(),
         held: !dropped && !diverged,
         dropped,
         diverged,
         max_slip,
+        contact_slip: sliding.iter().copied().fold(0.0, f64::max),
         final_slip,
         margin_recovered_at: recovered,
         statuses,
@@ -349,6 +365,25 @@ pub fn run_trial(
         physics_time,
         control_time,
     })
+}
+
+/// The earliest tick time ≥ `tp` from which the minimum true margin stays > 0 for
+/// [`RECOVERY_HOLD`] s or to the last tick.
+fn recovery_time(ticks: &[TickRecord], tp: f64) -> Option<f64> {
+    let after: Vec<&TickRecord> = ticks.iter().filter(|t| t.time >= tp).collect();
+    for (i, t) in after.iter().enumerate() {
+        if t.min_true_margin <= RECOVERY_MARGIN {
+            continue;
+        }
+        let ok = after[i..]
+            .iter()
+            .take_while(|u| u.time <= t.time + RECOVERY_HOLD)
+            .all(|u| u.min_true_margin > RECOVERY_MARGIN);
+        if ok {
+            return Some(t.time);
+        }
+    }
+    None
 }
 
 /// Running mean of estimates over a control period.

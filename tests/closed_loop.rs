@@ -1,7 +1,8 @@
 //! Issue 4, the closed loop: a payload step that the open-loop grasp cannot carry.
 //!
-//! The cube (100 g) gets +250 g at t = 0.2 s: 3.4 N of weight against the ~3 N of friction
-//! the planned pinch gives (2 µ F_thumb ≈ 2 × 0.8 × 1.9 N).
+//! The cube's mass triples at t = 0.2 s (100 g + 200 g, as in the design's MuJoCo lesson):
+//! 2.9 N of weight against the ~3 N of friction the planned pinch gives (2 µ F_thumb ≈
+//! 2 × 0.8 × 1.9 N), so the open-loop grasp slides out.
 
 use tactile_grasp::grasp::GraspSetup;
 use tactile_grasp::model::HandModel;
@@ -21,16 +22,18 @@ fn trial(name: &str) -> TrialOutcome {
         duration: 2.0,
         perturbations: vec![Perturbation::Payload {
             time: 0.2,
-            mass: 0.25,
+            mass: 0.2,
         }],
         ..Default::default()
     };
     let mut c = by_name(name, &hand, &pitches, &ControllerConfig::default()).unwrap();
     let o = run_trial(&hand, &setup, &cfg, c.as_mut()).unwrap();
     eprintln!(
-        "{name}: held {} max slip {:.2} mm statuses {:?}",
+        "{name}: held {} displacement {:.2} mm contact slip {:.2} mm margin recovered at {:?} statuses {:?}",
         o.held,
         o.max_slip * 1e3,
+        o.contact_slip * 1e3,
+        o.margin_recovered_at,
         o.statuses
     );
     o
@@ -48,7 +51,33 @@ fn open_loop_loses_the_object_after_the_payload_step() {
 }
 
 #[test]
-fn the_lessons_gradient_step_and_the_grip_baseline_keep_the_object() {
+fn qp_holds_with_under_5_mm_of_slip_and_restores_the_margin_within_half_a_second() {
+    let o = trial("qp");
+    assert!(o.held, "qp dropped it");
+    // Slip proper (sliding at the pads) and the cube's whole displacement in the palm frame.
+    assert!(
+        o.contact_slip <= 5e-3,
+        "contact slip {:.2} mm",
+        o.contact_slip * 1e3
+    );
+    assert!(
+        o.max_slip <= 5e-3,
+        "displacement {:.2} mm",
+        o.max_slip * 1e3
+    );
+    let t = o.margin_recovered_at[0].expect("the true margin came back above zero");
+    assert!(
+        t - 0.2 <= 0.5,
+        "margin recovered {:.2} s after the payload",
+        t - 0.2
+    );
+    assert!(o.statuses.get(&ControlStatus::Solved).copied().unwrap_or(0) > 0);
+    // The open loop, same trial: no recovery.
+    assert_eq!(trial("open-loop").margin_recovered_at[0], None);
+}
+
+#[test]
+fn the_lessons_gradient_step_and_the_grip_baseline_do_not_drop_it() {
     for name in ["gradient", "grip"] {
         let o = trial(name);
         assert!(o.held, "{name} dropped it");

@@ -42,9 +42,12 @@ impl GraspPlan {
 pub struct CostConfig {
     /// Slip penalty weight (default 10).
     pub w_slip: f64,
-    /// Position weight per taxel pitch² (default 0.05).
+    /// Position weight per taxel pitch² (default 0.002). Small on purpose: once a payload
+    /// has moved the object, pulling the contacts back to the plan slides the fingertips
+    /// over the object and loosens the grasp (measured: 0.05 turned a 2.7 mm hold of the
+    /// payload-step trial into a 25 mm one).
     pub w_pos: f64,
-    /// Normal alignment weight (default 0.5).
+    /// Normal alignment weight (default 0.02; small for the same reason).
     pub w_align: f64,
     /// Regularisation λ of the Hessian (default 200; the order of 1/α of the gradient step).
     pub lambda: f64,
@@ -60,8 +63,8 @@ impl Default for CostConfig {
     fn default() -> Self {
         CostConfig {
             w_slip: 10.0,
-            w_pos: 0.05,
-            w_align: 0.5,
+            w_pos: 0.002,
+            w_align: 0.02,
             lambda: 200.0,
             mu: 0.8,
             grip_stiffness: None,
