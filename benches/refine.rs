@@ -92,6 +92,15 @@ fn qp_tick(c: &mut Criterion) {
         "qp_control_tick/four_finger_16dof over 2000 ticks: median {:.1} us, p99 {:.1} us, {:?}",
         times[1000], times[1980], qp.statuses
     );
+    // The same without the balance band (6 rows coupling every joint).
+    let cfg = ControllerConfig {
+        balance: false,
+        ..Default::default()
+    };
+    let mut free = QpController::new(&hand, &pitches, &cfg);
+    c.bench_function("qp_control_tick/four_finger_16dof_no_balance", |b| {
+        b.iter(|| black_box(free.control(&input).cost))
+    });
 }
 
 criterion_group!(benches, qp_tick);
