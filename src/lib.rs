@@ -21,6 +21,8 @@ pub mod grasp;
 pub mod metrics;
 pub mod model;
 pub mod refine;
+pub mod report;
 pub mod runner;
+pub mod scenario;
 pub mod sim;
 pub mod tactile;

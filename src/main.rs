@@ -33,6 +33,37 @@ enum Setup {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Run one scenario: print a summary, write the run directory, exit 0 when its
+    /// expectations hold, 1 when they do not, 2 on bad input.
+    ///
+    /// A bare file name not found in the current directory is looked up in scenarios/.
+    ///
+    /// Examples:
+    ///   tactile-grasp scenario slip.toml
+    ///   tactile-grasp scenario scenarios/slip.toml --controller open-loop --out runs/ol
+    #[command(verbatim_doc_comment)]
+    Scenario {
+        /// The scenario file.
+        file: PathBuf,
+        /// Override the scenario's controller (open-loop, grip, gradient, qp).
+        #[arg(long)]
+        controller: Option<String>,
+        /// Run directory (default runs/<scenario>-<controller>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Override the scenario's seed.
+        #[arg(long)]
+        seed: Option<u64>,
+    },
+    /// Check a scenario file and every asset it names, without running it.
+    ///
+    /// Example:
+    ///   tactile-grasp validate scenarios/slip.toml
+    #[command(verbatim_doc_comment)]
+    Validate {
+        /// The scenario file.
+        file: PathBuf,
+    },
     /// Close a hand on an object on the table, remove the table, and hold the object.
     ///
     /// Passes (exit 0) when the object drops at most 2 mm after a 0.5 s settle, no joint
@@ -101,6 +132,10 @@ enum CliError {
     Sim(#[from] SimError),
     #[error("{0}")]
     Usage(String),
+    #[error("{0}")]
+    Scenario(#[from] tactile_grasp::scenario::ScenarioError),
+    #[error("{0}")]
+    Report(#[from] tactile_grasp::report::ReportError),
 }
 
 fn main() -> ExitCode {
@@ -182,8 +217,123 @@ fn compare(payload: f64, duration: f64, controllers: &[String]) -> Result<bool, 
     Ok(all)
 }
 
+fn scenario(
+    file: &std::path::Path,
+    controller: Option<String>,
+    out: Option<PathBuf>,
+    seed: Option<u64>,
+) -> Result<bool, CliError> {
+    use tactile_grasp::refine::{CONTROLLER_NAMES, by_name};
+    use tactile_grasp::tactile::TaxelLayout;
+    let path = tactile_grasp::scenario::resolve(file);
+    let mut sc = tactile_grasp::scenario::load(&path)?;
+    if let Some(c) = controller {
+        if !CONTROLLER_NAMES.contains(&c.as_str()) {
+            return Err(CliError::Usage(format!(
+                "--controller: unknown controller '{c}' (expected one of {})",
+                CONTROLLER_NAMES.join(", ")
+            )));
+        }
+        sc.spec.controller.name = c;
+    }
+    if let Some(s) = seed {
+        sc.spec.seed = s;
+    }
+    let stem = path
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("run")
+        .to_string();
+    let dir = out.unwrap_or_else(|| {
+        PathBuf::from("runs").join(format!("{stem}-{}", sc.spec.controller.name))
+    });
+    tactile_grasp::report::prepare_dir(&dir)?;
+    for w in &sc.hand.warnings {
+        eprintln!("warning: {w}");
+    }
+    let hand = &sc.hand;
+    let setup = sc
+        .spec
+        .setup(hand)
+        .map_err(|e| CliError::Usage(format!("{}: {e}", path.display())))?;
+    let pitches: Vec<f64> = hand
+        .pads
+        .iter()
+        .map(|p| TaxelLayout::new(&p.shape, &p.taxels).pitch)
+        .collect();
+    let mut ctl = by_name(
+        &sc.spec.controller.name,
+        hand,
+        &pitches,
+        &sc.spec.controller.config(),
+    )
+    .expect("validated");
+    let outcome = tactile_grasp::runner::run_trial(hand, &setup, &sc.spec.trial(), ctl.as_mut())?;
+    let checks = sc
+        .spec
+        .expect
+        .check(&outcome, &sc.spec.perturbation_times());
+    let summary = tactile_grasp::report::summary(&path, &sc.spec, &outcome, &checks);
+    tactile_grasp::report::write_run(&dir, &summary, &outcome)?;
+    let passed = checks.iter().all(|c| c.pass);
+    println!(
+        "{}: {} with {} ({} s, seed {}): {}",
+        path.display(),
+        if passed { "PASS" } else { "FAIL" },
+        outcome.controller,
+        sc.spec.duration,
+        sc.spec.seed,
+        if outcome.held { "held" } else { "not held" }
+    );
+    println!(
+        "  displacement {:.2} mm (final {:.2}), sliding at the pads {:.2} mm, margin recovered at {:?}",
+        outcome.max_slip * 1e3,
+        outcome.final_slip * 1e3,
+        outcome.contact_slip * 1e3,
+        outcome.margin_recovered_at
+    );
+    let st: Vec<String> = outcome
+        .statuses
+        .iter()
+        .map(|(k, v)| format!("{}={v}", k.name()))
+        .collect();
+    println!("  controller: {}", st.join(" "));
+    for c in &checks {
+        println!(
+            "  [{}] {}: expected {}, got {}",
+            if c.pass { "ok" } else { "FAIL" },
+            c.name,
+            c.expected,
+            c.actual
+        );
+    }
+    println!(
+        "  {} control ticks in {:.2} s wall ({:.1}x real time); outputs in {}",
+        outcome.ticks.len(),
+        outcome.wall_time,
+        sc.spec.duration / outcome.wall_time.max(1e-9),
+        dir.display()
+    );
+    Ok(passed)
+}
+
 fn run(cli: Cli) -> Result<bool, CliError> {
     match cli.command {
+        Command::Scenario {
+            file,
+            controller,
+            out,
+            seed,
+        } => scenario(&file, controller, out, seed),
+        Command::Validate { file } => {
+            let path = tactile_grasp::scenario::resolve(&file);
+            let sc = tactile_grasp::scenario::load(&path)?;
+            sc.spec
+                .setup(&sc.hand)
+                .map_err(|e| CliError::Usage(format!("{}: {e}", path.display())))?;
+            println!("{}: ok", path.display());
+            Ok(true)
+        }
         Command::Compare {
             payload,
             duration,

@@ -20,11 +20,13 @@ mod mesh;
 mod urdf;
 
 pub use error::ModelError;
+pub(crate) use error::one_line;
 pub use geometry::{CollisionShape, Geometry};
 pub use hand::{
     ActuatorConfig, ActuatorOverride, HandDescription, JointDefaults, PadDescription, PadShape,
     TaxelGrid,
 };
+pub use hand::{line_col, rpy_isometry};
 pub use inertia::Inertial;
 pub use kinematics::{Kinematics, LinkPoses};
 

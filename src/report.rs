@@ -1,0 +1,189 @@
+//! Run directories: `summary.json` (deterministic), `timing.json` (wall clock),
+//! `timeseries.csv` (one row per control tick). Files are written to a temporary name and
+//! renamed, so a half-written file never looks complete.
+
+use crate::runner::TrialOutcome;
+use crate::scenario::{Check, Scenario};
+use serde_json::json;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Why outputs could not be written.
+#[derive(Debug, thiserror::Error)]
+#[error("{}: cannot write: {source}", path.display())]
+pub struct ReportError {
+    /// The file or folder.
+    pub path: PathBuf,
+    /// The OS error.
+    pub source: std::io::Error,
+}
+
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ReportError> {
+    let tmp = path.with_extension("partial");
+    let e = |source| ReportError {
+        path: path.to_path_buf(),
+        source,
+    };
+    let mut f = std::fs::File::create(&tmp).map_err(e)?;
+    f.write_all(bytes).map_err(e)?;
+    f.sync_all().map_err(e)?;
+    std::fs::rename(&tmp, path).map_err(e)
+}
+
+/// Creates the run directory (and checks it is writable).
+pub fn prepare_dir(dir: &Path) -> Result<(), ReportError> {
+    std::fs::create_dir_all(dir).map_err(|source| ReportError {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    write_atomic(&dir.join(".write-test"), b"")?;
+    std::fs::remove_file(dir.join(".write-test")).map_err(|source| ReportError {
+        path: dir.to_path_buf(),
+        source,
+    })
+}
+
+/// The deterministic summary of a run.
+pub fn summary(
+    scenario_path: &Path,
+    spec: &Scenario,
+    o: &TrialOutcome,
+    checks: &[Check],
+) -> serde_json::Value {
+    let pads = o.ticks.first().map_or(0, |t| t.errors.len());
+    let mut est = Vec::new();
+    for p in 0..pads {
+        let ticks: Vec<_> = o
+            .ticks
+            .iter()
+            .map(|t| &t.errors[p])
+            .filter(|e| e.true_f_n > 0.0)
+            .collect();
+        let n = ticks.len().max(1) as f64;
+        est.push(json!({
+            "pad": p,
+            "ticks_in_contact": ticks.len(),
+            "mean_abs_f_n_rel_error": ticks.iter().map(|e| e.f_n_rel.abs()).sum::<f64>() / n,
+            "mean_cop_error_mm": ticks.iter().map(|e| e.cop_mm).sum::<f64>() / n,
+            "mean_shear_error_n": ticks.iter().map(|e| e.shear_n).sum::<f64>() / n,
+            "mean_abs_gamma_error_n": ticks.iter().map(|e| e.gamma_n.abs()).sum::<f64>() / n,
+        }));
+    }
+    let statuses: serde_json::Map<String, serde_json::Value> = o
+        .statuses
+        .iter()
+        .map(|(k, v)| (k.name().to_string(), json!(v)))
+        .collect();
+    let c = &o.slip_confusion;
+    json!({
+        "scenario": scenario_path.display().to_string(),
+        "description": spec.description,
+        "controller": o.controller,
+        "seed": spec.seed,
+        "passed": checks.iter().all(|c| c.pass),
+        "checks": checks,
+        "outcome": {
+            "held": o.held,
+            "dropped": o.dropped,
+            "diverged": o.diverged,
+            "max_slip_mm": o.max_slip * 1e3,
+            "final_slip_mm": o.final_slip * 1e3,
+            "max_contact_slip_mm": o.contact_slip * 1e3,
+            "margin_recovered_at_s": o.margin_recovered_at,
+            "min_true_margin_n": o.ticks.iter().map(|t| t.min_true_margin).fold(f64::INFINITY, f64::min),
+            "control_ticks": o.ticks.len(),
+            "physics_steps": o.steps,
+            "controller_statuses": statuses,
+            "slip_flag": {
+                "true_positive": c.true_positive, "false_positive": c.false_positive,
+                "true_negative": c.true_negative, "false_negative": c.false_negative,
+            },
+        },
+        "estimation": est,
+        "versions": {
+            "tactile-grasp": env!("CARGO_PKG_VERSION"),
+            "rapier3d": "0.36", "parry3d": "0.31", "clarabel": "0.11",
+        },
+        "scenario_echo": spec,
+    })
+}
+
+/// The per-tick CSV.
+pub fn timeseries_csv(o: &TrialOutcome) -> String {
+    let pads = o.ticks.first().map_or(0, |t| t.errors.len());
+    let mut s = String::from("time_s,slip_mm,min_true_margin_n,cost,dq_norm_rad,status");
+    for p in 0..pads {
+        for c in [
+            "fn_est_n",
+            "fn_true_n",
+            "cop_err_mm",
+            "shear_est_n",
+            "shear_err_n",
+            "gamma_est_n",
+            "gamma_true_n",
+            "h_est",
+            "contact_est",
+            "slip_true",
+        ] {
+            s.push_str(&format!(",pad{p}_{c}"));
+        }
+    }
+    s.push('\n');
+    for t in &o.ticks {
+        s.push_str(&format!(
+            "{:.4},{:.6},{:.6},{:.6e},{:.6e},{}",
+            t.time,
+            t.slip * 1e3,
+            t.min_true_margin,
+            t.cost,
+            t.dq_norm,
+            t.status.name()
+        ));
+        for (e, r) in t.estimates.iter().zip(&t.errors) {
+            s.push_str(&format!(
+                ",{:.6},{:.6},{:.4},{:.6},{:.6},{:.6},{:.6},{:.6},{},{}",
+                e.f_n,
+                r.true_f_n,
+                r.cop_mm,
+                e.f_t.norm(),
+                r.shear_n,
+                e.gamma,
+                r.true_gamma,
+                e.h,
+                e.in_contact as u8,
+                r.true_slip as u8
+            ));
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// Writes `summary.json`, `timing.json` and `timeseries.csv` into `dir`.
+pub fn write_run(
+    dir: &Path,
+    summary: &serde_json::Value,
+    o: &TrialOutcome,
+) -> Result<(), ReportError> {
+    let timing = json!({
+        "wall_time_s": o.wall_time,
+        "physics_time_s": o.physics_time,
+        "control_time_s": o.control_time,
+        "simulated_to_wall": if o.wall_time > 0.0 { o.ticks.last().map_or(0.0, |t| t.time) / o.wall_time } else { 0.0 },
+        "mean_control_us_per_tick": o.control_time / o.ticks.len().max(1) as f64 * 1e6,
+    });
+    write_atomic(&dir.join("timeseries.csv"), timeseries_csv(o).as_bytes())?;
+    write_atomic(
+        &dir.join("timing.json"),
+        serde_json::to_string_pretty(&timing)
+            .expect("json")
+            .as_bytes(),
+    )?;
+    // The summary last: its presence marks a complete run directory.
+    write_atomic(
+        &dir.join("summary.json"),
+        serde_json::to_string_pretty(summary)
+            .expect("json")
+            .as_bytes(),
+    )
+}

@@ -1,0 +1,143 @@
+//! Scenario files: one trial per TOML file — world, hand, object, planned grasp, sensor,
+//! controller, a timeline of perturbations, expectations, duration and seed.
+//!
+//! Every table rejects unknown keys; relative paths resolve against the scenario file.
+//! Errors name the file, the line and column, and what was expected (with the nearest
+//! valid key for a misspelt one).
+
+mod spec;
+
+pub use spec::*;
+
+use crate::model::{HandModel, ModelError};
+use std::path::{Path, PathBuf};
+
+/// Why a scenario could not be used. Display is one line.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// The file could not be read.
+    #[error("{}: cannot read file: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// Syntax, type or schema error, or a value out of range, at a place in the file.
+    #[error("{}:{line}:{col}: {msg}", path.display())]
+    At {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line.
+        line: usize,
+        /// 1-based column.
+        col: usize,
+        /// What was wrong.
+        msg: String,
+    },
+    /// An asset the scenario names is bad (hand, URDF, mesh).
+    #[error("{0}")]
+    Asset(#[from] ModelError),
+}
+
+/// A scenario with its assets loaded.
+#[derive(Debug, Clone)]
+pub struct LoadedScenario {
+    /// The file.
+    pub path: PathBuf,
+    /// The parsed and validated contents.
+    pub spec: Scenario,
+    /// The hand.
+    pub hand: HandModel,
+}
+
+/// Resolves a scenario argument: a path as given, or a bare file name looked up in
+/// `scenarios/` when it does not exist in the current directory.
+pub fn resolve(arg: &Path) -> PathBuf {
+    if arg.exists() || arg.components().count() > 1 {
+        return arg.to_path_buf();
+    }
+    let alt = Path::new("scenarios").join(arg);
+    if alt.exists() { alt } else { arg.to_path_buf() }
+}
+
+/// Reads, parses and validates a scenario and loads the assets it names.
+pub fn load(path: &Path) -> Result<LoadedScenario, ScenarioError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let spec = parse(&text, path)?;
+    let hand = HandModel::load(&spec.hand.file)?;
+    spec.check_against_hand(&hand, &text, path)?;
+    Ok(LoadedScenario {
+        path: path.to_path_buf(),
+        spec,
+        hand,
+    })
+}
+
+/// Parses and validates scenario text as if read from `path` (no assets are loaded).
+pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
+    let mut spec: Scenario = toml::from_str(text).map_err(|e| {
+        let (line, col) = e
+            .span()
+            .map(|s| crate::model::line_col(text, s.start))
+            .unwrap_or((1, 1));
+        ScenarioError::At {
+            path: path.to_path_buf(),
+            line,
+            col,
+            msg: with_suggestion(e.message()),
+        }
+    })?;
+    let dir = path.parent().unwrap_or(Path::new("."));
+    spec.resolve_paths(dir);
+    spec.validate(text, path)?;
+    Ok(spec)
+}
+
+/// Appends "did you mean `x`?" to serde's unknown-field message.
+fn with_suggestion(msg: &str) -> String {
+    let msg = crate::model::one_line(msg);
+    let Some(rest) = msg.strip_prefix("unknown field `") else {
+        return msg;
+    };
+    let Some((bad, expected)) = rest.split_once('`') else {
+        return msg;
+    };
+    let candidates: Vec<&str> = expected.split('`').skip(1).step_by(2).collect();
+    let best = candidates
+        .iter()
+        .map(|c| (strsim::jaro_winkler(bad, c), *c))
+        .max_by(|a, b| a.0.total_cmp(&b.0));
+    match best {
+        Some((score, c)) if score > 0.7 => format!("{msg}; did you mean `{c}`?"),
+        _ => msg,
+    }
+}
+
+/// The (line, column) of the value at a key path (`["world", "dt"]`, `["perturbations",
+/// "2", "time"]`), or of the deepest part of it that exists.
+pub fn locate(text: &str, keys: &[&str]) -> (usize, usize) {
+    use toml::de::{DeTable, DeValue};
+    let Ok(doc) = DeTable::parse(text) else {
+        return (1, 1);
+    };
+    let mut span = doc.span();
+    let mut table = Some(doc.get_ref());
+    let mut value: Option<&DeValue> = None;
+    for k in keys {
+        let next = match (table, value) {
+            (Some(t), _) => t.get(*k),
+            (None, Some(DeValue::Array(a))) => k.parse::<usize>().ok().and_then(|i| a.get(i)),
+            (None, Some(DeValue::Table(t))) => t.get(*k),
+            _ => None,
+        };
+        let Some(v) = next else { break };
+        span = v.span();
+        table = None;
+        value = Some(v.get_ref());
+    }
+    crate::model::line_col(text, span.start)
+}

@@ -1,0 +1,891 @@
+//! The scenario schema. Units: m, kg, s, N, rad, Pa.
+
+use super::{ScenarioError, locate};
+use crate::estimate::EstimatorConfig;
+use crate::grasp::{GraspSetup, HoldTest};
+use crate::model::HandModel;
+use crate::refine::{CONTROLLER_NAMES, ControllerConfig};
+use crate::runner::{Perturbation, TrialConfig, TrialOutcome};
+use crate::sim::{HandPlacement, ObjectShape, ObjectSpec, WorldConfig};
+use crate::tactile::SensorModel;
+use nalgebra::{Isometry3, Vector3};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// A pose: translation then roll-pitch-yaw (URDF convention).
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct PoseSpec {
+    /// Translation, m (default 0).
+    pub xyz: [f64; 3],
+    /// Roll, pitch, yaw, rad (default 0).
+    pub rpy: [f64; 3],
+}
+
+impl PoseSpec {
+    /// As an isometry.
+    pub fn isometry(&self) -> Isometry3<f64> {
+        crate::model::rpy_isometry(self.xyz, self.rpy)
+    }
+}
+
+/// `[world]`: integration settings.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct WorldSpec {
+    /// Time step, s (default 0.001).
+    pub dt: f64,
+    /// Gravity, m/s² (default `[0, 0, -9.81]`).
+    pub gravity: [f64; 3],
+    /// Solver iterations per step (default 4).
+    pub solver_iterations: usize,
+    /// Friction of the hand's surfaces (default 1.0; a contact uses min(hand, object)).
+    pub hand_friction: f64,
+}
+
+impl Default for WorldSpec {
+    fn default() -> Self {
+        let w = WorldConfig::default();
+        WorldSpec {
+            dt: w.dt,
+            gravity: w.gravity,
+            solver_iterations: w.solver_iterations,
+            hand_friction: w.hand_friction,
+        }
+    }
+}
+
+/// `[hand]`: which hand and where.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct HandSpec {
+    /// The hand description (`hand.toml`), relative to the scenario file.
+    pub file: PathBuf,
+    /// Palm pose in the world (default identity; z is up, the table top is at z = 0).
+    #[serde(default)]
+    pub palm: PoseSpec,
+}
+
+/// The object's shape.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ShapeSpec {
+    /// A box of full size `size`, m.
+    Box {
+        /// Full size along x, y, z, m.
+        size: [f64; 3],
+    },
+    /// A sphere.
+    Sphere {
+        /// Radius, m.
+        radius: f64,
+    },
+    /// A cylinder along z.
+    Cylinder {
+        /// Radius, m.
+        radius: f64,
+        /// Full height, m.
+        height: f64,
+    },
+    /// A capsule along z.
+    Capsule {
+        /// Radius, m.
+        radius: f64,
+        /// Full height of the cylindrical part, m.
+        height: f64,
+    },
+    /// An STL mesh: its convex hull, or the triangle mesh itself when `convex = false`.
+    Mesh {
+        /// The STL file, relative to the scenario.
+        file: PathBuf,
+        /// Scale per axis (default 1).
+        #[serde(default = "ones")]
+        scale: [f64; 3],
+        /// Hull (default) or trimesh.
+        #[serde(default = "yes")]
+        convex: bool,
+    },
+}
+
+fn ones() -> [f64; 3] {
+    [1.0; 3]
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// `[object]`: the object to grasp (one per trial).
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectSpecToml {
+    /// Shape.
+    pub shape: ShapeSpec,
+    /// Mass, kg.
+    pub mass: f64,
+    /// Friction coefficient (default 0.8).
+    #[serde(default = "default_friction")]
+    pub friction: f64,
+    /// Restitution (default 0).
+    #[serde(default)]
+    pub restitution: f64,
+    /// Initial pose in the world, resting on the table (z = 0).
+    #[serde(default)]
+    pub pose: PoseSpec,
+}
+
+fn default_friction() -> f64 {
+    0.8
+}
+
+/// `[grasp]`: the planned grasp and the closing phase.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct GraspSpec {
+    /// A named pose of the hand (`[poses.NAME]` in hand.toml) ...
+    pub pose: Option<String>,
+    /// ... or explicit joint values (joints not named keep the open pose).
+    pub joints: Option<BTreeMap<String, f64>>,
+    /// Then push every pad this far further along its normal, m (default 0).
+    #[serde(default)]
+    pub squeeze: f64,
+    /// Ramp time from the open pose to the grasp, s (default 0.3).
+    #[serde(default = "d_close")]
+    pub close_time: f64,
+    /// Time closed on the table before it is removed, s (default 0.2).
+    #[serde(default = "d_squeeze")]
+    pub squeeze_time: f64,
+    /// Settling time after the table is removed, s (default 0.5).
+    #[serde(default = "d_settle")]
+    pub settle_time: f64,
+}
+
+fn d_close() -> f64 {
+    0.3
+}
+fn d_squeeze() -> f64 {
+    0.2
+}
+fn d_settle() -> f64 {
+    0.5
+}
+
+/// `[sensor]`: the sensor model of every pad (every part off by default; see
+/// `tactile::SensorModel` for the meaning of each field).
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorSpec {
+    /// Relative gain spread.
+    pub gain_std: f64,
+    /// White noise, Pa.
+    pub noise_std: f64,
+    /// Bias drift, Pa/√s.
+    pub drift_std: f64,
+    /// Crosstalk fraction to each 4-neighbour.
+    pub crosstalk: f64,
+    /// ADC bits (absent: no quantisation).
+    pub adc_bits: Option<u32>,
+    /// ADC full scale, Pa (default 1e6).
+    pub full_scale: Option<f64>,
+    /// Fraction of dead taxels.
+    pub dead_fraction: f64,
+    /// Fraction of stuck taxels.
+    pub stuck_fraction: f64,
+    /// Value of stuck taxels, Pa.
+    pub stuck_value: f64,
+    /// Sample every N physics steps (default 1).
+    pub rate_divisor: Option<usize>,
+    /// Latency, samples.
+    pub latency: usize,
+    /// First-order lag time constant, s.
+    pub lag_tau: f64,
+}
+
+impl SensorSpec {
+    /// As the runtime model.
+    pub fn model(&self) -> SensorModel {
+        let d = SensorModel::default();
+        SensorModel {
+            gain_std: self.gain_std,
+            noise_std: self.noise_std,
+            drift_std: self.drift_std,
+            crosstalk: self.crosstalk,
+            adc_bits: self.adc_bits,
+            full_scale: self.full_scale.unwrap_or(d.full_scale),
+            dead_fraction: self.dead_fraction,
+            dead_taxels: Vec::new(),
+            stuck_fraction: self.stuck_fraction,
+            stuck_value: self.stuck_value,
+            rate_divisor: self.rate_divisor.unwrap_or(1),
+            latency: self.latency,
+            lag_tau: self.lag_tau,
+        }
+    }
+}
+
+/// `[controller]`: which controller, and overrides of its defaults.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerSpec {
+    /// `open-loop`, `grip`, `gradient` or `qp` (default `qp`).
+    #[serde(default = "d_ctrl")]
+    pub name: String,
+    /// Control rate divisor (default 10).
+    pub rate_divisor: Option<usize>,
+    /// Friction coefficient the estimator and controller assume (default 0.8).
+    pub mu: Option<f64>,
+    /// Required slip margin (default 0.2).
+    pub slip_margin: Option<f64>,
+    /// Trust region per tick, rad (default 0.01).
+    pub trust_region: Option<f64>,
+    /// QP regularisation λ (default 200).
+    pub lambda: Option<f64>,
+    /// Slip weight (default 10).
+    pub w_slip: Option<f64>,
+    /// Position weight per pitch² (default 0.002).
+    pub w_pos: Option<f64>,
+    /// Alignment weight (default 0.02).
+    pub w_align: Option<f64>,
+    /// Gradient step α (default 0.005).
+    pub step_size: Option<f64>,
+    /// Grip push per tick, m (default 0.0005).
+    pub grip_step: Option<f64>,
+    /// Balance band on/off (default on).
+    pub balance: Option<bool>,
+}
+
+fn d_ctrl() -> String {
+    "qp".into()
+}
+
+impl Default for ControllerSpec {
+    fn default() -> Self {
+        ControllerSpec {
+            name: d_ctrl(),
+            rate_divisor: None,
+            mu: None,
+            slip_margin: None,
+            trust_region: None,
+            lambda: None,
+            w_slip: None,
+            w_pos: None,
+            w_align: None,
+            step_size: None,
+            grip_step: None,
+            balance: None,
+        }
+    }
+}
+
+impl ControllerSpec {
+    /// The controller settings (defaults with the overrides applied).
+    pub fn config(&self) -> ControllerConfig {
+        let mut c = ControllerConfig::default();
+        if let Some(v) = self.rate_divisor {
+            c.rate_divisor = v;
+        }
+        if let Some(v) = self.mu {
+            c.cost.mu = v;
+        }
+        if let Some(v) = self.slip_margin {
+            c.slip_margin = v;
+        }
+        if let Some(v) = self.trust_region {
+            c.trust_region = v;
+        }
+        if let Some(v) = self.lambda {
+            c.cost.lambda = v;
+        }
+        if let Some(v) = self.w_slip {
+            c.cost.w_slip = v;
+        }
+        if let Some(v) = self.w_pos {
+            c.cost.w_pos = v;
+        }
+        if let Some(v) = self.w_align {
+            c.cost.w_align = v;
+        }
+        if let Some(v) = self.step_size {
+            c.step_size = v;
+        }
+        if let Some(v) = self.grip_step {
+            c.grip_step = v;
+        }
+        if let Some(v) = self.balance {
+            c.balance = v;
+        }
+        c
+    }
+}
+
+/// One `[[perturbations]]` entry.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum PerturbationSpec {
+    /// Adds `mass` kg to the object at `time` s.
+    Payload {
+        /// When, s.
+        time: f64,
+        /// Added mass, kg (may be negative, down to the object's mass).
+        mass: f64,
+    },
+    /// A force on the object's centre of mass during `[start, end)`.
+    Force {
+        /// Start, s.
+        start: f64,
+        /// End, s.
+        end: f64,
+        /// Force, N, world frame.
+        force: [f64; 3],
+    },
+    /// Sets the object's friction coefficient at `time`.
+    Friction {
+        /// When, s.
+        time: f64,
+        /// New coefficient.
+        mu: f64,
+    },
+}
+
+/// `[expect]`: what must hold for the scenario to pass (each optional).
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ExpectSpec {
+    /// Whether the object stays in the hand (within 5 cm of where the plan had it).
+    pub held: Option<bool>,
+    /// Largest displacement of the object in the palm frame, m.
+    pub max_slip: Option<f64>,
+    /// Largest sliding distance at any pad, m.
+    pub max_contact_slip: Option<f64>,
+    /// After every perturbation, the true margin is back above zero within this many s.
+    pub margin_recovered_within: Option<f64>,
+}
+
+/// One expectation checked against an outcome.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Check {
+    /// Its key in `[expect]`.
+    pub name: String,
+    /// What was expected.
+    pub expected: String,
+    /// What happened.
+    pub actual: String,
+    /// Whether it held.
+    pub pass: bool,
+}
+
+impl ExpectSpec {
+    /// Checks every expectation against `o`; perturbation times for the recovery check.
+    pub fn check(&self, o: &TrialOutcome, perturbation_times: &[f64]) -> Vec<Check> {
+        let mut out = Vec::new();
+        if let Some(h) = self.held {
+            out.push(Check {
+                name: "held".into(),
+                expected: h.to_string(),
+                actual: o.held.to_string(),
+                pass: o.held == h,
+            });
+        }
+        if let Some(m) = self.max_slip {
+            out.push(Check {
+                name: "max_slip".into(),
+                expected: format!("<= {:.2} mm", m * 1e3),
+                actual: format!("{:.2} mm", o.max_slip * 1e3),
+                pass: o.max_slip <= m && !o.dropped,
+            });
+        }
+        if let Some(m) = self.max_contact_slip {
+            out.push(Check {
+                name: "max_contact_slip".into(),
+                expected: format!("<= {:.2} mm", m * 1e3),
+                actual: format!("{:.2} mm", o.contact_slip * 1e3),
+                pass: o.contact_slip <= m && !o.dropped,
+            });
+        }
+        if let Some(w) = self.margin_recovered_within {
+            for (k, tp) in perturbation_times.iter().enumerate() {
+                let r = o.margin_recovered_at.get(k).copied().flatten();
+                out.push(Check {
+                    name: format!("margin_recovered_within[{k}]"),
+                    expected: format!("<= {w} s after {tp} s"),
+                    actual: r.map_or("never".into(), |t| format!("{:.3} s after", t - tp)),
+                    pass: r.is_some_and(|t| t - tp <= w + 1e-9),
+                });
+            }
+        }
+        out
+    }
+}
+
+/// The whole scenario file.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// What it tests (free text).
+    #[serde(default)]
+    pub description: String,
+    /// Length of the main phase after the plan is recorded, s (default 2).
+    #[serde(default = "d_duration")]
+    pub duration: f64,
+    /// Seed of the trial's random streams (default 0).
+    #[serde(default)]
+    pub seed: u64,
+    /// Integration settings.
+    #[serde(default)]
+    pub world: WorldSpec,
+    /// The hand.
+    pub hand: HandSpec,
+    /// The object.
+    pub object: ObjectSpecToml,
+    /// The planned grasp.
+    pub grasp: GraspSpec,
+    /// The sensors.
+    #[serde(default)]
+    pub sensor: SensorSpec,
+    /// The controller.
+    #[serde(default)]
+    pub controller: ControllerSpec,
+    /// The timeline.
+    #[serde(default)]
+    pub perturbations: Vec<PerturbationSpec>,
+    /// Pass/fail criteria.
+    #[serde(default)]
+    pub expect: ExpectSpec,
+}
+
+fn d_duration() -> f64 {
+    2.0
+}
+
+impl Scenario {
+    pub(super) fn resolve_paths(&mut self, dir: &Path) {
+        if self.hand.file.is_relative() {
+            self.hand.file = dir.join(&self.hand.file);
+        }
+        if let ShapeSpec::Mesh { file, .. } = &mut self.object.shape
+            && file.is_relative()
+        {
+            *file = dir.join(&*file);
+        }
+    }
+
+    /// Start times of the perturbations, s.
+    pub fn perturbation_times(&self) -> Vec<f64> {
+        self.perturbations
+            .iter()
+            .map(|p| match p {
+                PerturbationSpec::Payload { time, .. }
+                | PerturbationSpec::Friction { time, .. } => *time,
+                PerturbationSpec::Force { start, .. } => *start,
+            })
+            .collect()
+    }
+
+    pub(super) fn validate(&self, text: &str, path: &Path) -> Result<(), ScenarioError> {
+        let err = |keys: &[&str], msg: String| {
+            let (line, col) = locate(text, keys);
+            Err(ScenarioError::At {
+                path: path.to_path_buf(),
+                line,
+                col,
+                msg: format!("{}: {msg}", keys.join(".")),
+            })
+        };
+        let pos = |v: f64| v.is_finite() && v > 0.0;
+        let nonneg = |v: f64| v.is_finite() && v >= 0.0;
+        if !pos(self.duration) || self.duration > 3600.0 {
+            return err(
+                &["duration"],
+                format!("expected a time in (0, 3600] s, got {}", self.duration),
+            );
+        }
+        let w = &self.world;
+        if !pos(w.dt) || w.dt > 0.1 {
+            return err(
+                &["world", "dt"],
+                format!("expected a time step in (0, 0.1] s, got {}", w.dt),
+            );
+        }
+        if !w.gravity.iter().all(|g| g.is_finite()) {
+            return err(&["world", "gravity"], "expected finite numbers".into());
+        }
+        if w.solver_iterations == 0 || w.solver_iterations > 1000 {
+            return err(
+                &["world", "solver_iterations"],
+                format!("expected 1..=1000, got {}", w.solver_iterations),
+            );
+        }
+        if !nonneg(w.hand_friction) {
+            return err(
+                &["world", "hand_friction"],
+                format!("expected a finite value >= 0, got {}", w.hand_friction),
+            );
+        }
+        let p = &self.hand.palm;
+        if !p.xyz.iter().chain(&p.rpy).all(|v| v.is_finite()) {
+            return err(&["hand", "palm"], "expected finite numbers".into());
+        }
+        let o = &self.object;
+        if !pos(o.mass) {
+            return err(
+                &["object", "mass"],
+                format!("expected a mass > 0 kg, got {}", o.mass),
+            );
+        }
+        if !nonneg(o.friction) {
+            return err(
+                &["object", "friction"],
+                format!("expected a friction coefficient >= 0, got {}", o.friction),
+            );
+        }
+        if !(0.0..=1.0).contains(&o.restitution) {
+            return err(
+                &["object", "restitution"],
+                format!("expected 0..=1, got {}", o.restitution),
+            );
+        }
+        let dims_ok = match &o.shape {
+            ShapeSpec::Box { size } => size.iter().all(|v| pos(*v)),
+            ShapeSpec::Sphere { radius } => pos(*radius),
+            ShapeSpec::Cylinder { radius, height } | ShapeSpec::Capsule { radius, height } => {
+                pos(*radius) && pos(*height)
+            }
+            ShapeSpec::Mesh { scale, .. } => scale.iter().all(|v| pos(*v)),
+        };
+        if !dims_ok {
+            return err(
+                &["object", "shape"],
+                "expected finite dimensions > 0".into(),
+            );
+        }
+        if !o.pose.xyz.iter().chain(&o.pose.rpy).all(|v| v.is_finite()) {
+            return err(&["object", "pose"], "expected finite numbers".into());
+        }
+        let g = &self.grasp;
+        match (&g.pose, &g.joints) {
+            (None, None) => {
+                return err(
+                    &["grasp"],
+                    "expected `pose` (a named pose) or `joints`".into(),
+                );
+            }
+            (Some(_), Some(_)) => {
+                return err(&["grasp"], "expected `pose` or `joints`, not both".into());
+            }
+            _ => {}
+        }
+        if let Some(j) = &g.joints {
+            for (k, v) in j {
+                if !v.is_finite() {
+                    return err(
+                        &["grasp", "joints", k],
+                        format!("expected a finite joint value, got {v}"),
+                    );
+                }
+            }
+        }
+        if !nonneg(g.squeeze) || g.squeeze > 0.05 {
+            return err(
+                &["grasp", "squeeze"],
+                format!("expected 0..=0.05 m, got {}", g.squeeze),
+            );
+        }
+        for (k, v) in [
+            ("close_time", g.close_time),
+            ("squeeze_time", g.squeeze_time),
+            ("settle_time", g.settle_time),
+        ] {
+            if !nonneg(v) || v > 60.0 {
+                return err(
+                    &["grasp", k],
+                    format!("expected a time in [0, 60] s, got {v}"),
+                );
+            }
+        }
+        if let Err(e) = self.sensor.model().validate() {
+            let field = e.split(':').next().unwrap_or("").to_string();
+            return err(&["sensor", &field], e);
+        }
+        let c = &self.controller;
+        if !CONTROLLER_NAMES.contains(&c.name.as_str()) {
+            return err(
+                &["controller", "name"],
+                format!(
+                    "unknown controller '{}' (expected one of {})",
+                    c.name,
+                    CONTROLLER_NAMES.join(", ")
+                ),
+            );
+        }
+        if let Err(e) = c.config().validate() {
+            let field = e.split(':').next().unwrap_or("").to_string();
+            return err(&["controller", &field], e);
+        }
+        if let Some(mu) = c.mu
+            && !pos(mu)
+        {
+            return err(
+                &["controller", "mu"],
+                format!("expected a value > 0, got {mu}"),
+            );
+        }
+        for (i, p) in self.perturbations.iter().enumerate() {
+            let idx = i.to_string();
+            let at = |k: &'static str| ["perturbations", idx.as_str(), k];
+            match p {
+                PerturbationSpec::Payload { time, mass } => {
+                    if !nonneg(*time) || *time >= self.duration {
+                        return err(
+                            &at("time"),
+                            format!(
+                                "expected a time in [0, duration = {}) s, got {time}",
+                                self.duration
+                            ),
+                        );
+                    }
+                    if !mass.is_finite() || o.mass + mass <= 0.0 {
+                        return err(
+                            &at("mass"),
+                            format!("the object's mass would become {} kg", o.mass + mass),
+                        );
+                    }
+                }
+                PerturbationSpec::Force { start, end, force } => {
+                    if !nonneg(*start) || *start >= self.duration {
+                        return err(
+                            &at("start"),
+                            format!(
+                                "expected a time in [0, duration = {}) s, got {start}",
+                                self.duration
+                            ),
+                        );
+                    }
+                    if !end.is_finite() || end <= start {
+                        return err(
+                            &at("end"),
+                            format!("expected an end after start = {start} s, got {end}"),
+                        );
+                    }
+                    if !force.iter().all(|v| v.is_finite()) {
+                        return err(&at("force"), "expected finite numbers".into());
+                    }
+                }
+                PerturbationSpec::Friction { time, mu } => {
+                    if !nonneg(*time) || *time >= self.duration {
+                        return err(
+                            &at("time"),
+                            format!(
+                                "expected a time in [0, duration = {}) s, got {time}",
+                                self.duration
+                            ),
+                        );
+                    }
+                    if !nonneg(*mu) {
+                        return err(
+                            &at("mu"),
+                            format!("expected a friction coefficient >= 0, got {mu}"),
+                        );
+                    }
+                }
+            }
+        }
+        let e = &self.expect;
+        for (k, v) in [
+            ("max_slip", e.max_slip),
+            ("max_contact_slip", e.max_contact_slip),
+            ("margin_recovered_within", e.margin_recovered_within),
+        ] {
+            if let Some(v) = v
+                && !nonneg(v)
+            {
+                return err(&["expect", k], format!("expected a value >= 0, got {v}"));
+            }
+        }
+        Ok(())
+    }
+
+    /// Checks the names the scenario uses against the loaded hand.
+    pub(super) fn check_against_hand(
+        &self,
+        hand: &HandModel,
+        text: &str,
+        path: &Path,
+    ) -> Result<(), ScenarioError> {
+        let err = |keys: &[&str], msg: String| {
+            let (line, col) = locate(text, keys);
+            Err(ScenarioError::At {
+                path: path.to_path_buf(),
+                line,
+                col,
+                msg: format!("{}: {msg}", keys.join(".")),
+            })
+        };
+        if let Some(p) = &self.grasp.pose
+            && !hand.poses.contains_key(p)
+        {
+            let names: Vec<&str> = hand.poses.keys().map(|s| s.as_str()).collect();
+            return err(
+                &["grasp", "pose"],
+                format!(
+                    "no pose '{p}' in {} (has: {})",
+                    self.hand.file.display(),
+                    names.join(", ")
+                ),
+            );
+        }
+        if let Some(j) = &self.grasp.joints {
+            for k in j.keys() {
+                if hand.joint_index(k).is_none() {
+                    return err(
+                        &["grasp", "joints", k],
+                        format!("no actuated joint '{k}' in the hand"),
+                    );
+                }
+            }
+        }
+        if let ShapeSpec::Mesh {
+            file,
+            scale,
+            convex,
+        } = &self.object.shape
+        {
+            let r = if *convex {
+                crate::model::load_convex_mesh(file, Vector3::from(*scale)).map(|_| ())
+            } else {
+                crate::model::load_trimesh(file, Vector3::from(*scale)).map(|_| ())
+            };
+            if let Err(e) = r {
+                return err(
+                    &["object", "shape", "file"],
+                    format!("{}: {e}", file.display()),
+                );
+            }
+        }
+        Ok(())
+    }
+
+    /// The object as the simulator takes it.
+    pub fn object(&self) -> Result<ObjectSpec, String> {
+        let o = &self.object;
+        let shape = match &o.shape {
+            ShapeSpec::Box { size } => ObjectShape::Box {
+                half_extents: Vector3::from(*size) * 0.5,
+            },
+            ShapeSpec::Sphere { radius } => ObjectShape::Sphere { radius: *radius },
+            ShapeSpec::Cylinder { radius, height } => ObjectShape::Cylinder {
+                radius: *radius,
+                half_height: height / 2.0,
+            },
+            ShapeSpec::Capsule { radius, height } => ObjectShape::Capsule {
+                radius: *radius,
+                half_height: height / 2.0,
+            },
+            ShapeSpec::Mesh {
+                file,
+                scale,
+                convex,
+            } => {
+                if *convex {
+                    ObjectShape::ConvexMesh {
+                        points: crate::model::load_convex_mesh(file, Vector3::from(*scale))?,
+                    }
+                } else {
+                    let (vertices, triangles) =
+                        crate::model::load_trimesh(file, Vector3::from(*scale))?;
+                    ObjectShape::TriMesh {
+                        vertices,
+                        triangles,
+                    }
+                }
+            }
+        };
+        Ok(ObjectSpec {
+            shape,
+            mass: o.mass,
+            friction: o.friction,
+            restitution: o.restitution,
+            pose: o.pose.isometry(),
+        })
+    }
+
+    /// The grasp setup: placement, object and grasp targets.
+    pub fn setup(&self, hand: &HandModel) -> Result<GraspSetup, String> {
+        let mut q = hand.poses["open"].clone();
+        if let Some(p) = &self.grasp.pose {
+            q = hand
+                .poses
+                .get(p)
+                .ok_or_else(|| format!("no pose '{p}'"))?
+                .clone();
+        }
+        if let Some(j) = &self.grasp.joints {
+            for (k, v) in j {
+                let i = hand
+                    .joint_index(k)
+                    .ok_or_else(|| format!("no joint '{k}'"))?;
+                q[i] = hand.joints[i].clamp(*v);
+            }
+        }
+        if self.grasp.squeeze > 0.0 {
+            let pads: Vec<usize> = (0..hand.pads.len()).collect();
+            q = crate::grasp::squeeze_targets(hand, &q, &pads, self.grasp.squeeze);
+        }
+        Ok(GraspSetup {
+            placement: HandPlacement {
+                pose: self.hand.palm.isometry(),
+                ..Default::default()
+            },
+            object: self.object()?,
+            grasp: q,
+        })
+    }
+
+    /// The trial settings.
+    pub fn trial(&self) -> TrialConfig {
+        let w = &self.world;
+        let mut estimator = EstimatorConfig::default();
+        if let Some(mu) = self.controller.mu {
+            estimator.mu = mu;
+        }
+        TrialConfig {
+            world: WorldConfig {
+                dt: w.dt,
+                gravity: w.gravity,
+                solver_iterations: w.solver_iterations,
+                hand_friction: w.hand_friction,
+                ..Default::default()
+            },
+            sensor: self.sensor.model(),
+            estimator,
+            seed: self.seed,
+            closing: HoldTest {
+                close_time: self.grasp.close_time,
+                squeeze_time: self.grasp.squeeze_time,
+                settle_time: self.grasp.settle_time,
+                hold_time: 0.0,
+            },
+            duration: self.duration,
+            perturbations: self
+                .perturbations
+                .iter()
+                .map(|p| match p {
+                    PerturbationSpec::Payload { time, mass } => Perturbation::Payload {
+                        time: *time,
+                        mass: *mass,
+                    },
+                    PerturbationSpec::Force { start, end, force } => Perturbation::Force {
+                        start: *start,
+                        end: *end,
+                        force: Vector3::from(*force),
+                    },
+                    PerturbationSpec::Friction { time, mu } => Perturbation::Friction {
+                        time: *time,
+                        mu: *mu,
+                    },
+                })
+                .collect(),
+            drop_distance: 0.05,
+        }
+    }
+}

@@ -1,0 +1,180 @@
+//! Issue 5 (first part): the scenario file, `scenario` and `validate` through the binary.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+static N: AtomicUsize = AtomicUsize::new(0);
+
+fn tg(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_tactile-grasp"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn tmp() -> PathBuf {
+    let d = std::env::temp_dir().join(format!(
+        "tg-sc-{}-{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::SeqCst)
+    ));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// The default scenario with one edit, written where its relative paths still resolve.
+fn variant(edit: impl Fn(&str) -> String) -> PathBuf {
+    let text = std::fs::read_to_string("scenarios/slip.toml").unwrap();
+    let dir = tmp();
+    let hand = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/four_finger/hand.toml");
+    let text = text.replace(
+        "../assets/hands/four_finger/hand.toml",
+        &hand.display().to_string(),
+    );
+    let p = dir.join("s.toml");
+    std::fs::write(&p, edit(&text)).unwrap();
+    p
+}
+
+fn bad(p: &Path) -> String {
+    let (code, out, err) = tg(&["validate", p.to_str().unwrap()]);
+    assert_eq!(code, 2, "{out}{err}");
+    let lines: Vec<&str> = err.lines().filter(|l| l.starts_with("error")).collect();
+    assert_eq!(lines.len(), 1, "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    lines[0].to_string()
+}
+
+#[test]
+fn the_default_scenario_passes_and_a_bare_name_is_found_in_scenarios() {
+    let out_dir = tmp().join("run");
+    let (code, out, err) = tg(&["scenario", "slip.toml", "--out", out_dir.to_str().unwrap()]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(out.contains("PASS"), "{out}");
+    for f in ["summary.json", "timing.json", "timeseries.csv"] {
+        assert!(out_dir.join(f).is_file(), "{f}");
+    }
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(s["passed"], true);
+    assert_eq!(s["controller"], "qp");
+    assert!(s["outcome"]["max_slip_mm"].as_f64().unwrap() <= 5.0);
+    let csv = std::fs::read_to_string(out_dir.join("timeseries.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().collect();
+    assert_eq!(rows.len(), 201, "header + one row per control tick");
+    assert_eq!(rows[0].split(',').count(), rows[1].split(',').count());
+}
+
+#[test]
+fn expectations_that_fail_exit_1() {
+    let (code, out, err) = tg(&[
+        "scenario",
+        "slip.toml",
+        "--controller",
+        "open-loop",
+        "--out",
+        tmp().to_str().unwrap(),
+    ]);
+    assert_eq!(code, 1, "{out}{err}");
+    assert!(out.contains("FAIL"), "{out}");
+}
+
+#[test]
+fn the_same_scenario_twice_gives_byte_identical_outputs() {
+    let (a, b) = (tmp(), tmp());
+    for d in [&a, &b] {
+        let (code, out, err) = tg(&[
+            "scenario",
+            "slip.toml",
+            "--controller",
+            "gradient",
+            "--out",
+            d.to_str().unwrap(),
+        ]);
+        assert!(code == 0 || code == 1, "{out}{err}");
+    }
+    for f in ["summary.json", "timeseries.csv"] {
+        let (x, y) = (
+            std::fs::read(a.join(f)).unwrap(),
+            std::fs::read(b.join(f)).unwrap(),
+        );
+        assert!(x == y, "{f} differs between runs");
+    }
+}
+
+#[test]
+fn malformed_toml_points_at_line_and_column() {
+    let p = variant(|t| t.replace("duration = 2.0", "duration = = 2.0"));
+    let e = bad(&p);
+    assert!(e.contains("s.toml:11:"), "{e}");
+}
+
+#[test]
+fn an_unknown_key_suggests_the_nearest_valid_one() {
+    let p = variant(|t| t.replace("solver_iterations = 4", "solver_iteratons = 4"));
+    let e = bad(&p);
+    assert!(
+        e.contains("solver_iteratons") && e.contains("did you mean `solver_iterations`"),
+        "{e}"
+    );
+}
+
+#[test]
+fn wrong_types_and_out_of_range_values_are_named_with_their_place() {
+    for (from, to, needle) in [
+        ("mass = 0.1", "mass = \"heavy\"", "s.toml:"),
+        ("dt = 0.001", "dt = 0.0", "world.dt"),
+        ("dt = 0.001", "dt = -0.001", "world.dt"),
+        ("mass = 0.1", "mass = -0.1", "object.mass"),
+        ("friction = 0.8", "friction = -0.2", "object.friction"),
+        ("time = 0.2", "time = 5.0", "perturbations.0.time"),
+    ] {
+        let p = variant(|t| t.replacen(from, to, 1));
+        let e = bad(&p);
+        assert!(e.contains(needle), "{to}: {e}");
+        if needle != "s.toml:" {
+            // The place is a line:col of the file.
+            let after = e.split("s.toml:").nth(1).unwrap();
+            assert!(
+                after.split(':').next().unwrap().parse::<usize>().is_ok(),
+                "{e}"
+            );
+        }
+    }
+}
+
+#[test]
+fn missing_assets_and_unknown_names_exit_2() {
+    let p = variant(|t| t.replace("file = \"", "file = \"/no/such/"));
+    let e = bad(&p);
+    assert!(e.contains("/no/such/"), "{e}");
+    let p = variant(|t| t.replace("name = \"qp\"", "name = \"pid\""));
+    let e = bad(&p);
+    assert!(e.contains("controller.name") && e.contains("'pid'"), "{e}");
+    let p = variant(|t| t.replace("pose = \"pinch_cube50\"", "pose = \"fist\""));
+    let e = bad(&p);
+    assert!(e.contains("grasp.pose") && e.contains("'fist'"), "{e}");
+    let (code, _, err) = tg(&["scenario", "no_such_scenario.toml"]);
+    assert_eq!(code, 2, "{err}");
+    let (code, _, err) = tg(&["scenario", "slip.toml", "--controller", "pid"]);
+    assert_eq!(code, 2, "{err}");
+}
+
+#[test]
+fn an_unwritable_output_directory_exits_2_before_running() {
+    let blocker = tmp().join("file");
+    std::fs::write(&blocker, b"x").unwrap();
+    let out = blocker.join("run");
+    let (code, _, err) = tg(&["scenario", "slip.toml", "--out", out.to_str().unwrap()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("cannot write"), "{err}");
+    assert!(!out.join("summary.json").exists());
+}
