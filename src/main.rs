@@ -55,6 +55,29 @@ enum Command {
         #[arg(long)]
         seed: Option<u64>,
     },
+    /// Run every scenario (in parallel), print a pass/fail table, optionally write JUnit XML.
+    ///
+    /// Exit 0 when every scenario passes, 1 when one fails, 2 when one is bad input (all
+    /// files are validated before anything runs).
+    ///
+    /// Examples:
+    ///   tactile-grasp check scenarios/
+    ///   tactile-grasp check scenarios/slip.toml scenarios/push.toml --junit check.xml
+    #[command(verbatim_doc_comment)]
+    Check {
+        /// Scenario files or folders.
+        #[arg(required = true)]
+        paths: Vec<PathBuf>,
+        /// Write JUnit XML here.
+        #[arg(long)]
+        junit: Option<PathBuf>,
+        /// Parallel workers (default: the number of cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Folder for the run directories (default runs/check).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Check a scenario file and every asset it names, without running it.
     ///
     /// Example:
@@ -223,8 +246,7 @@ fn scenario(
     out: Option<PathBuf>,
     seed: Option<u64>,
 ) -> Result<bool, CliError> {
-    use tactile_grasp::refine::{CONTROLLER_NAMES, by_name};
-    use tactile_grasp::tactile::TaxelLayout;
+    use tactile_grasp::refine::CONTROLLER_NAMES;
     let path = tactile_grasp::scenario::resolve(file);
     let mut sc = tactile_grasp::scenario::load(&path)?;
     if let Some(c) = controller {
@@ -251,28 +273,8 @@ fn scenario(
     for w in &sc.hand.warnings {
         eprintln!("warning: {w}");
     }
-    let hand = &sc.hand;
-    let setup = sc
-        .spec
-        .setup(hand)
-        .map_err(|e| CliError::Usage(format!("{}: {e}", path.display())))?;
-    let pitches: Vec<f64> = hand
-        .pads
-        .iter()
-        .map(|p| TaxelLayout::new(&p.shape, &p.taxels).pitch)
-        .collect();
-    let mut ctl = by_name(
-        &sc.spec.controller.name,
-        hand,
-        &pitches,
-        &sc.spec.controller.config(),
-    )
-    .expect("validated");
-    let outcome = tactile_grasp::runner::run_trial(hand, &setup, &sc.spec.trial(), ctl.as_mut())?;
-    let checks = sc
-        .spec
-        .expect
-        .check(&outcome, &sc.spec.perturbation_times());
+    let run = tactile_grasp::scenario::execute(&sc).map_err(CliError::Usage)?;
+    let (outcome, checks) = (run.outcome, run.checks);
     let summary = tactile_grasp::report::summary(&path, &sc.spec, &outcome, &checks);
     tactile_grasp::report::write_run(&dir, &summary, &outcome)?;
     let passed = checks.iter().all(|c| c.pass);
@@ -317,6 +319,136 @@ fn scenario(
     Ok(passed)
 }
 
+/// One scenario's result in `check`: pass/fail (or the error), failed checks, wall time.
+type CheckRow = (Result<bool, String>, String, f64);
+
+fn check(
+    paths: &[PathBuf],
+    junit: Option<PathBuf>,
+    jobs: Option<usize>,
+    out: Option<PathBuf>,
+) -> Result<bool, CliError> {
+    use std::sync::Mutex;
+    use tactile_grasp::scenario::{LoadedScenario, collect, execute, junit_xml, load};
+    let files = collect(paths)?;
+    if files.is_empty() {
+        return Err(CliError::Usage("check: no scenario files found".into()));
+    }
+    // Validate everything first: bad input stops the run before any trial.
+    let loaded: Vec<LoadedScenario> = files.iter().map(|f| load(f)).collect::<Result<_, _>>()?;
+    let root = out.unwrap_or_else(|| PathBuf::from("runs").join("check"));
+    tactile_grasp::report::prepare_dir(&root)?;
+    let jobs = jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .clamp(1, 64);
+    let next = Mutex::new(0usize);
+    let results: Mutex<Vec<Option<CheckRow>>> = Mutex::new(vec![None; loaded.len()]);
+    std::thread::scope(|s| {
+        for _ in 0..jobs {
+            s.spawn(|| {
+                loop {
+                    let i = {
+                        let mut n = next.lock().expect("lock");
+                        let i = *n;
+                        *n += 1;
+                        i
+                    };
+                    let Some(sc) = loaded.get(i) else { break };
+                    let t = std::time::Instant::now();
+                    let stem = sc
+                        .path
+                        .file_stem()
+                        .and_then(|x| x.to_str())
+                        .unwrap_or("run")
+                        .to_string();
+                    // A panic in one trial must not take the batch down.
+                    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| execute(sc)))
+                        .unwrap_or_else(|_| {
+                            Err(format!("{}: the trial panicked", sc.path.display()))
+                        });
+                    let row = match r {
+                        Ok(run) => {
+                            let dir = root.join(&stem);
+                            let summary = tactile_grasp::report::summary(
+                                &sc.path,
+                                &sc.spec,
+                                &run.outcome,
+                                &run.checks,
+                            );
+                            let written = tactile_grasp::report::prepare_dir(&dir).and_then(|_| {
+                                tactile_grasp::report::write_run(&dir, &summary, &run.outcome)
+                            });
+                            let failed: Vec<String> = run
+                                .checks
+                                .iter()
+                                .filter(|c| !c.pass)
+                                .map(|c| {
+                                    format!("{}: expected {}, got {}", c.name, c.expected, c.actual)
+                                })
+                                .collect();
+                            match written {
+                                Err(e) => (Err(e.to_string()), String::new()),
+                                Ok(()) => (Ok(run.passed()), failed.join("; ")),
+                            }
+                        }
+                        Err(e) => (Err(e), String::new()),
+                    };
+                    results.lock().expect("lock")[i] =
+                        Some((row.0, row.1, t.elapsed().as_secs_f64()));
+                }
+            });
+        }
+    });
+    let results = results.into_inner().expect("lock");
+    println!(
+        "{:<28} {:<10} {:>6} {:>8}  details",
+        "scenario", "controller", "result", "wall (s)"
+    );
+    let mut cases = Vec::new();
+    let (mut all_pass, mut any_error) = (true, false);
+    for (sc, r) in loaded.iter().zip(results) {
+        let (res, msg, secs) = r.expect("every scenario ran");
+        let name = sc
+            .path
+            .file_name()
+            .and_then(|x| x.to_str())
+            .unwrap_or("?")
+            .to_string();
+        let word = match &res {
+            Ok(true) => "pass",
+            Ok(false) => "FAIL",
+            Err(_) => "ERROR",
+        };
+        let detail = match &res {
+            Err(e) => e.clone(),
+            _ => msg.clone(),
+        };
+        println!(
+            "{:<28} {:<10} {:>6} {:>8.2}  {}",
+            name, sc.spec.controller.name, word, secs, detail
+        );
+        all_pass &= matches!(res, Ok(true));
+        any_error |= res.is_err();
+        cases.push((name, res, msg, secs));
+    }
+    let passed = cases.iter().filter(|c| matches!(c.1, Ok(true))).count();
+    println!("{passed} passed, {} failed", cases.len() - passed);
+    if let Some(j) = junit {
+        std::fs::write(&j, junit_xml("tactile-grasp check", &cases)).map_err(|source| {
+            tactile_grasp::report::ReportError {
+                path: j.clone(),
+                source,
+            }
+        })?;
+    }
+    if any_error {
+        return Err(CliError::Usage(
+            "check: some scenarios could not run (see the table)".into(),
+        ));
+    }
+    Ok(all_pass)
+}
+
 fn run(cli: Cli) -> Result<bool, CliError> {
     match cli.command {
         Command::Scenario {
@@ -325,6 +457,12 @@ fn run(cli: Cli) -> Result<bool, CliError> {
             out,
             seed,
         } => scenario(&file, controller, out, seed),
+        Command::Check {
+            paths,
+            junit,
+            jobs,
+            out,
+        } => check(&paths, junit, jobs, out),
         Command::Validate { file } => {
             let path = tactile_grasp::scenario::resolve(&file);
             let sc = tactile_grasp::scenario::load(&path)?;

@@ -42,6 +42,106 @@ pub enum Perturbation {
         /// New coefficient.
         mu: f64,
     },
+    /// A torque (N·m, world frame) on the object during `[start, end)` s.
+    Torque {
+        /// Start, s.
+        start: f64,
+        /// End, s.
+        end: f64,
+        /// Torque, N·m.
+        torque: Vector3<f64>,
+    },
+    /// An impulse (N·s, world frame) at the object's centre of mass, delivered over the one
+    /// physics step at `time`.
+    Impulse {
+        /// When, s.
+        time: f64,
+        /// Impulse, N·s.
+        impulse: Vector3<f64>,
+    },
+    /// Wrist motion during `[start, end]`, relative to the palm pose at t = 0 (needs a
+    /// driven palm: [`crate::sim::HandPlacement::driven`]).
+    Wrist {
+        /// Start, s.
+        start: f64,
+        /// End, s.
+        end: f64,
+        /// The motion.
+        motion: WristMotion,
+    },
+    /// From `time` on, pad `pad`'s sensor (every pad when `None`) loses `fraction` of its
+    /// taxels (dead) and/or changes its noise to `noise_std` Pa.
+    SensorFault {
+        /// When, s.
+        time: f64,
+        /// Which pad (`None`: all).
+        pad: Option<usize>,
+        /// Fraction of taxels that die (0 for none).
+        dead_fraction: f64,
+        /// New noise level, Pa (`None`: unchanged).
+        noise_std: Option<f64>,
+    },
+}
+
+/// A wrist trajectory (world frame), applied as an offset to the palm pose at t = 0.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum WristMotion {
+    /// Rise by `height` m with a smooth (cosine) profile, then stay.
+    Lift {
+        /// Height, m.
+        height: f64,
+    },
+    /// Oscillate along `axis` (unit, world) with `amplitude` m at `frequency` Hz.
+    Shake {
+        /// Direction.
+        axis: Vector3<f64>,
+        /// Amplitude, m.
+        amplitude: f64,
+        /// Frequency, Hz.
+        frequency: f64,
+    },
+    /// Turn about the palm origin by the rotation `rpy` (rad), smoothly, then stay.
+    Rotate {
+        /// Roll, pitch, yaw, rad.
+        rpy: Vector3<f64>,
+    },
+}
+
+impl WristMotion {
+    /// The palm offset at fraction `s` of the motion (`s` in [0, 1]; beyond: held) and
+    /// time `t` since its start.
+    fn offset(&self, s: f64, t: f64) -> (Vector3<f64>, nalgebra::UnitQuaternion<f64>) {
+        let smooth = 0.5 * (1.0 - (std::f64::consts::PI * s.clamp(0.0, 1.0)).cos());
+        match *self {
+            WristMotion::Lift { height } => (
+                Vector3::z() * height * smooth,
+                nalgebra::UnitQuaternion::identity(),
+            ),
+            WristMotion::Shake {
+                axis,
+                amplitude,
+                frequency,
+            } => {
+                let a = if s <= 1.0 {
+                    amplitude * (2.0 * std::f64::consts::PI * frequency * t).sin()
+                } else {
+                    0.0
+                };
+                (
+                    axis.try_normalize(1e-12).unwrap_or(Vector3::x()) * a,
+                    nalgebra::UnitQuaternion::identity(),
+                )
+            }
+            WristMotion::Rotate { rpy } => (
+                Vector3::zeros(),
+                nalgebra::UnitQuaternion::from_euler_angles(
+                    rpy.x * smooth,
+                    rpy.y * smooth,
+                    rpy.z * smooth,
+                ),
+            ),
+        }
+    }
 }
 
 /// How long the minimum true margin must stay positive to count as recovered, s.
@@ -226,8 +326,13 @@ pub fn run_trial(
         .perturbations
         .iter()
         .map(|p| match p {
-            Perturbation::Payload { time, .. } | Perturbation::Friction { time, .. } => *time,
-            Perturbation::Force { start, .. } => *start,
+            Perturbation::Payload { time, .. }
+            | Perturbation::Friction { time, .. }
+            | Perturbation::Impulse { time, .. }
+            | Perturbation::SensorFault { time, .. } => *time,
+            Perturbation::Force { start, .. }
+            | Perturbation::Torque { start, .. }
+            | Perturbation::Wrist { start, .. } => *start,
         })
         .collect();
     let mut applied = vec![false; cfg.perturbations.len()];
@@ -241,6 +346,8 @@ pub fn run_trial(
         let t = i as f64 * dt;
         // Timeline.
         let mut force = Vector3::zeros();
+        let mut torque = Vector3::zeros();
+        let mut palm_target = palm0;
         for (k, p) in cfg.perturbations.iter().enumerate() {
             match p {
                 Perturbation::Payload { time, mass } if !applied[k] && t >= *time => {
@@ -256,10 +363,53 @@ pub fn run_trial(
                     end,
                     force: f,
                 } if t >= *start && t < *end => force += f,
+                Perturbation::Torque {
+                    start,
+                    end,
+                    torque: m,
+                } if t >= *start && t < *end => torque += m,
+                Perturbation::Impulse { time, impulse } if !applied[k] && t >= *time => {
+                    force += impulse / dt;
+                    applied[k] = true;
+                }
+                Perturbation::Wrist { start, end, motion } if t >= *start => {
+                    let s = (t - start) / (end - start).max(dt);
+                    let (dp, dr) = motion.offset(s, t - start);
+                    palm_target = nalgebra::Isometry3::from_parts(
+                        nalgebra::Translation3::from(palm_target.translation.vector + dp),
+                        dr * palm_target.rotation,
+                    );
+                }
+                Perturbation::SensorFault {
+                    time,
+                    pad,
+                    dead_fraction,
+                    noise_std,
+                } if !applied[k] && t >= *time => {
+                    let hit: Vec<usize> = match pad {
+                        Some(p) => vec![*p],
+                        None => (0..hand.pads.len()).collect(),
+                    };
+                    for p in hit.into_iter().filter(|p| *p < hand.pads.len()) {
+                        let s = tactile.sensor_mut(p);
+                        let n = s.len();
+                        // Deterministic choice, spread over the grid.
+                        let count = (dead_fraction.clamp(0.0, 1.0) * n as f64).round() as usize;
+                        let dead: Vec<usize> = (0..count).map(|i| (i * n) / count.max(1)).collect();
+                        s.kill_taxels(&dead);
+                        if let Some(sd) = noise_std {
+                            s.set_noise_std(*sd);
+                        }
+                    }
+                    applied[k] = true;
+                }
                 _ => {}
             }
         }
-        world.set_object_external_wrench(obj, force, Vector3::zeros());
+        world.set_object_external_wrench(obj, force, torque);
+        if world.is_palm_driven() {
+            world.set_palm_target(palm_target)?;
+        }
         let t0 = Instant::now();
         let status = world.step();
         physics_time += t0.elapsed().as_secs_f64();

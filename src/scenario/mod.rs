@@ -141,3 +141,115 @@ pub fn locate(text: &str, keys: &[&str]) -> (usize, usize) {
     }
     crate::model::line_col(text, span.start)
 }
+
+/// A run of a loaded scenario: the outcome and each expectation checked.
+#[derive(Debug)]
+pub struct ScenarioRun {
+    /// How the trial ended.
+    pub outcome: crate::runner::TrialOutcome,
+    /// The expectations, checked.
+    pub checks: Vec<Check>,
+}
+
+impl ScenarioRun {
+    /// Whether every expectation held.
+    pub fn passed(&self) -> bool {
+        self.checks.iter().all(|c| c.pass)
+    }
+}
+
+/// Runs a loaded scenario with its controller.
+pub fn execute(sc: &LoadedScenario) -> Result<ScenarioRun, String> {
+    use crate::refine::by_name;
+    use crate::tactile::TaxelLayout;
+    let hand = &sc.hand;
+    let setup = sc
+        .spec
+        .setup(hand)
+        .map_err(|e| format!("{}: {e}", sc.path.display()))?;
+    let pitches: Vec<f64> = hand
+        .pads
+        .iter()
+        .map(|p| TaxelLayout::new(&p.shape, &p.taxels).pitch)
+        .collect();
+    let mut ctl = by_name(
+        &sc.spec.controller.name,
+        hand,
+        &pitches,
+        &sc.spec.controller.config(),
+    )
+    .ok_or_else(|| {
+        format!(
+            "{}: unknown controller '{}'",
+            sc.path.display(),
+            sc.spec.controller.name
+        )
+    })?;
+    let outcome = crate::runner::run_trial(hand, &setup, &sc.spec.trial(hand), ctl.as_mut())
+        .map_err(|e| format!("{}: {e}", sc.path.display()))?;
+    let checks = sc
+        .spec
+        .expect
+        .check(&outcome, &sc.spec.perturbation_times());
+    Ok(ScenarioRun { outcome, checks })
+}
+
+/// The scenario files of a folder (`*.toml`, sorted), or the files given.
+pub fn collect(args: &[PathBuf]) -> Result<Vec<PathBuf>, ScenarioError> {
+    let mut out = Vec::new();
+    for a in args {
+        let a = resolve(a);
+        if a.is_dir() {
+            let rd = std::fs::read_dir(&a).map_err(|source| ScenarioError::Io {
+                path: a.clone(),
+                source,
+            })?;
+            let mut files: Vec<PathBuf> = rd
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| p.extension().and_then(|e| e.to_str()) == Some("toml"))
+                .collect();
+            files.sort();
+            out.extend(files);
+        } else {
+            out.push(a);
+        }
+    }
+    Ok(out)
+}
+
+/// JUnit XML for a set of results (name, passed, message, seconds).
+pub fn junit_xml(suite: &str, cases: &[(String, Result<bool, String>, String, f64)]) -> String {
+    let esc = |s: &str| {
+        s.replace('&', "&amp;")
+            .replace('<', "&lt;")
+            .replace('>', "&gt;")
+            .replace('"', "&quot;")
+    };
+    let failures = cases.iter().filter(|c| matches!(c.1, Ok(false))).count();
+    let errors = cases.iter().filter(|c| c.1.is_err()).count();
+    let mut s = format!(
+        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<testsuite name=\"{}\" tests=\"{}\" failures=\"{failures}\" errors=\"{errors}\">\n",
+        esc(suite),
+        cases.len()
+    );
+    for (name, result, msg, secs) in cases {
+        s.push_str(&format!(
+            "  <testcase name=\"{}\" classname=\"{}\" time=\"{secs:.3}\"",
+            esc(name),
+            esc(suite)
+        ));
+        match result {
+            Ok(true) => s.push_str("/>\n"),
+            Ok(false) => s.push_str(&format!(
+                ">\n    <failure message=\"{}\"/>\n  </testcase>\n",
+                esc(msg)
+            )),
+            Err(e) => s.push_str(&format!(
+                ">\n    <error message=\"{}\"/>\n  </testcase>\n",
+                esc(e)
+            )),
+        }
+    }
+    s.push_str("</testsuite>\n");
+    s
+}

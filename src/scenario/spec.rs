@@ -5,7 +5,7 @@ use crate::estimate::EstimatorConfig;
 use crate::grasp::{GraspSetup, HoldTest};
 use crate::model::HandModel;
 use crate::refine::{CONTROLLER_NAMES, ControllerConfig};
-use crate::runner::{Perturbation, TrialConfig, TrialOutcome};
+use crate::runner::{Perturbation, TrialConfig, TrialOutcome, WristMotion};
 use crate::sim::{HandPlacement, ObjectShape, ObjectSpec, WorldConfig};
 use crate::tactile::SensorModel;
 use nalgebra::{Isometry3, Vector3};
@@ -133,6 +133,17 @@ pub struct ObjectSpecToml {
     /// Initial pose in the world, resting on the table (z = 0).
     #[serde(default)]
     pub pose: PoseSpec,
+    /// Where the object really is relative to `pose` when the hand closes (the executed
+    /// grasp differs from the plan; default none). Keep it on the table.
+    #[serde(default)]
+    pub pose_error: PoseSpec,
+    /// Scale of the real object against the planned one (default 1).
+    #[serde(default = "one")]
+    pub scale: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 fn default_friction() -> f64 {
@@ -346,6 +357,104 @@ pub enum PerturbationSpec {
         /// New coefficient.
         mu: f64,
     },
+    /// A torque on the object during `[start, end)`.
+    Torque {
+        /// Start, s.
+        start: f64,
+        /// End, s.
+        end: f64,
+        /// Torque, N·m, world frame.
+        torque: [f64; 3],
+    },
+    /// An impulse on the object at `time`, delivered over one physics step.
+    Impulse {
+        /// When, s.
+        time: f64,
+        /// Impulse, N·s, world frame.
+        impulse: [f64; 3],
+    },
+    /// Lift the wrist by `height` m over `[start, end]` (smooth profile), then stay.
+    Lift {
+        /// Start, s.
+        start: f64,
+        /// End, s.
+        end: f64,
+        /// Height, m.
+        height: f64,
+    },
+    /// Shake the wrist along `axis` with `amplitude` m at `frequency` Hz during `[start, end]`.
+    Shake {
+        /// Start, s.
+        start: f64,
+        /// End, s.
+        end: f64,
+        /// Direction (world).
+        axis: [f64; 3],
+        /// Amplitude, m.
+        amplitude: f64,
+        /// Frequency, Hz.
+        frequency: f64,
+    },
+    /// Turn the wrist about the palm origin by `rpy` rad over `[start, end]`, then stay.
+    Rotate {
+        /// Start, s.
+        start: f64,
+        /// End, s.
+        end: f64,
+        /// Roll, pitch, yaw, rad.
+        rpy: [f64; 3],
+    },
+    /// From `time` on: `dead_fraction` of a pad's taxels die and/or its noise becomes
+    /// `noise_std` Pa (`pad` by name; every pad when absent).
+    SensorFault {
+        /// When, s.
+        time: f64,
+        /// Pad name (absent: every pad).
+        pad: Option<String>,
+        /// Fraction of taxels that die (default 0).
+        #[serde(default)]
+        dead_fraction: f64,
+        /// New noise standard deviation, Pa (absent: unchanged).
+        noise_std: Option<f64>,
+    },
+}
+
+impl PerturbationSpec {
+    /// When it starts, s.
+    pub fn start(&self) -> f64 {
+        match self {
+            PerturbationSpec::Payload { time, .. }
+            | PerturbationSpec::Friction { time, .. }
+            | PerturbationSpec::Impulse { time, .. }
+            | PerturbationSpec::SensorFault { time, .. } => *time,
+            PerturbationSpec::Force { start, .. }
+            | PerturbationSpec::Torque { start, .. }
+            | PerturbationSpec::Lift { start, .. }
+            | PerturbationSpec::Shake { start, .. }
+            | PerturbationSpec::Rotate { start, .. } => *start,
+        }
+    }
+
+    /// When it ends (= start for instantaneous ones), s.
+    pub fn end(&self) -> f64 {
+        match self {
+            PerturbationSpec::Force { end, .. }
+            | PerturbationSpec::Torque { end, .. }
+            | PerturbationSpec::Lift { end, .. }
+            | PerturbationSpec::Shake { end, .. }
+            | PerturbationSpec::Rotate { end, .. } => *end,
+            _ => self.start(),
+        }
+    }
+
+    fn is_wrist(&self) -> bool {
+        matches!(
+            self,
+            PerturbationSpec::Lift { .. }
+                | PerturbationSpec::Shake { .. }
+                | PerturbationSpec::Rotate { .. }
+        )
+    }
 }
 
 /// `[expect]`: what must hold for the scenario to pass (each optional).
@@ -472,14 +581,7 @@ impl Scenario {
 
     /// Start times of the perturbations, s.
     pub fn perturbation_times(&self) -> Vec<f64> {
-        self.perturbations
-            .iter()
-            .map(|p| match p {
-                PerturbationSpec::Payload { time, .. }
-                | PerturbationSpec::Friction { time, .. } => *time,
-                PerturbationSpec::Force { start, .. } => *start,
-            })
-            .collect()
+        self.perturbations.iter().map(|p| p.start()).collect()
     }
 
     pub(super) fn validate(&self, text: &str, path: &Path) -> Result<(), ScenarioError> {
@@ -633,17 +735,31 @@ impl Scenario {
         for (i, p) in self.perturbations.iter().enumerate() {
             let idx = i.to_string();
             let at = |k: &'static str| ["perturbations", idx.as_str(), k];
+            let (start, end) = (p.start(), p.end());
+            let start_key = if matches!(p.start(), _ if p.end() != p.start() || matches!(p, PerturbationSpec::Force { .. } | PerturbationSpec::Torque { .. } | PerturbationSpec::Lift { .. } | PerturbationSpec::Shake { .. } | PerturbationSpec::Rotate { .. }))
+            {
+                "start"
+            } else {
+                "time"
+            };
+            if !nonneg(start) || start >= self.duration {
+                return err(
+                    &at(start_key),
+                    format!(
+                        "expected a time in [0, duration = {}) s, got {start}",
+                        self.duration
+                    ),
+                );
+            }
+            if start_key == "start" && (!end.is_finite() || end <= start) {
+                return err(
+                    &at("end"),
+                    format!("expected an end after start = {start} s, got {end}"),
+                );
+            }
+            let finite3 = |v: &[f64; 3]| v.iter().all(|x| x.is_finite());
             match p {
-                PerturbationSpec::Payload { time, mass } => {
-                    if !nonneg(*time) || *time >= self.duration {
-                        return err(
-                            &at("time"),
-                            format!(
-                                "expected a time in [0, duration = {}) s, got {time}",
-                                self.duration
-                            ),
-                        );
-                    }
+                PerturbationSpec::Payload { mass, .. } => {
                     if !mass.is_finite() || o.mass + mass <= 0.0 {
                         return err(
                             &at("mass"),
@@ -651,36 +767,22 @@ impl Scenario {
                         );
                     }
                 }
-                PerturbationSpec::Force { start, end, force } => {
-                    if !nonneg(*start) || *start >= self.duration {
-                        return err(
-                            &at("start"),
-                            format!(
-                                "expected a time in [0, duration = {}) s, got {start}",
-                                self.duration
-                            ),
-                        );
-                    }
-                    if !end.is_finite() || end <= start {
-                        return err(
-                            &at("end"),
-                            format!("expected an end after start = {start} s, got {end}"),
-                        );
-                    }
-                    if !force.iter().all(|v| v.is_finite()) {
+                PerturbationSpec::Force { force, .. } => {
+                    if !finite3(force) {
                         return err(&at("force"), "expected finite numbers".into());
                     }
                 }
-                PerturbationSpec::Friction { time, mu } => {
-                    if !nonneg(*time) || *time >= self.duration {
-                        return err(
-                            &at("time"),
-                            format!(
-                                "expected a time in [0, duration = {}) s, got {time}",
-                                self.duration
-                            ),
-                        );
+                PerturbationSpec::Torque { torque, .. } => {
+                    if !finite3(torque) {
+                        return err(&at("torque"), "expected finite numbers".into());
                     }
+                }
+                PerturbationSpec::Impulse { impulse, .. } => {
+                    if !finite3(impulse) {
+                        return err(&at("impulse"), "expected finite numbers".into());
+                    }
+                }
+                PerturbationSpec::Friction { mu, .. } => {
                     if !nonneg(*mu) {
                         return err(
                             &at("mu"),
@@ -688,7 +790,77 @@ impl Scenario {
                         );
                     }
                 }
+                PerturbationSpec::Lift { height, .. } => {
+                    if !height.is_finite() || height.abs() > 1.0 {
+                        return err(
+                            &at("height"),
+                            format!("expected a height within ±1 m, got {height}"),
+                        );
+                    }
+                }
+                PerturbationSpec::Shake {
+                    axis,
+                    amplitude,
+                    frequency,
+                    ..
+                } => {
+                    if !finite3(axis) || axis.iter().all(|v| *v == 0.0) {
+                        return err(&at("axis"), "expected a finite, non-zero direction".into());
+                    }
+                    if !nonneg(*amplitude) || *amplitude > 0.2 {
+                        return err(
+                            &at("amplitude"),
+                            format!("expected 0..=0.2 m, got {amplitude}"),
+                        );
+                    }
+                    if !pos(*frequency) || *frequency > 50.0 {
+                        return err(
+                            &at("frequency"),
+                            format!("expected (0, 50] Hz, got {frequency}"),
+                        );
+                    }
+                }
+                PerturbationSpec::Rotate { rpy, .. } => {
+                    if !finite3(rpy) {
+                        return err(&at("rpy"), "expected finite angles".into());
+                    }
+                }
+                PerturbationSpec::SensorFault {
+                    dead_fraction,
+                    noise_std,
+                    ..
+                } => {
+                    if !(0.0..=1.0).contains(dead_fraction) {
+                        return err(
+                            &at("dead_fraction"),
+                            format!("expected 0..=1, got {dead_fraction}"),
+                        );
+                    }
+                    if let Some(n) = noise_std
+                        && !nonneg(*n)
+                    {
+                        return err(
+                            &at("noise_std"),
+                            format!("expected a value >= 0 Pa, got {n}"),
+                        );
+                    }
+                }
             }
+        }
+        if !pos(o.scale) || o.scale > 10.0 {
+            return err(
+                &["object", "scale"],
+                format!("expected a scale in (0, 10], got {}", o.scale),
+            );
+        }
+        if !o
+            .pose_error
+            .xyz
+            .iter()
+            .chain(&o.pose_error.rpy)
+            .all(|v| v.is_finite())
+        {
+            return err(&["object", "pose_error"], "expected finite numbers".into());
         }
         let e = &self.expect;
         for (k, v) in [
@@ -768,31 +940,32 @@ impl Scenario {
     /// The object as the simulator takes it.
     pub fn object(&self) -> Result<ObjectSpec, String> {
         let o = &self.object;
+        let k = o.scale;
         let shape = match &o.shape {
             ShapeSpec::Box { size } => ObjectShape::Box {
-                half_extents: Vector3::from(*size) * 0.5,
+                half_extents: Vector3::from(*size) * 0.5 * k,
             },
-            ShapeSpec::Sphere { radius } => ObjectShape::Sphere { radius: *radius },
+            ShapeSpec::Sphere { radius } => ObjectShape::Sphere { radius: radius * k },
             ShapeSpec::Cylinder { radius, height } => ObjectShape::Cylinder {
-                radius: *radius,
-                half_height: height / 2.0,
+                radius: radius * k,
+                half_height: height / 2.0 * k,
             },
             ShapeSpec::Capsule { radius, height } => ObjectShape::Capsule {
-                radius: *radius,
-                half_height: height / 2.0,
+                radius: radius * k,
+                half_height: height / 2.0 * k,
             },
             ShapeSpec::Mesh {
                 file,
                 scale,
                 convex,
             } => {
+                let sc = Vector3::from(*scale) * k;
                 if *convex {
                     ObjectShape::ConvexMesh {
-                        points: crate::model::load_convex_mesh(file, Vector3::from(*scale))?,
+                        points: crate::model::load_convex_mesh(file, sc)?,
                     }
                 } else {
-                    let (vertices, triangles) =
-                        crate::model::load_trimesh(file, Vector3::from(*scale))?;
+                    let (vertices, triangles) = crate::model::load_trimesh(file, sc)?;
                     ObjectShape::TriMesh {
                         vertices,
                         triangles,
@@ -805,7 +978,7 @@ impl Scenario {
             mass: o.mass,
             friction: o.friction,
             restitution: o.restitution,
-            pose: o.pose.isometry(),
+            pose: o.pose.isometry() * o.pose_error.isometry(),
         })
     }
 
@@ -834,6 +1007,7 @@ impl Scenario {
         Ok(GraspSetup {
             placement: HandPlacement {
                 pose: self.hand.palm.isometry(),
+                driven: self.perturbations.iter().any(|p| p.is_wrist()),
                 ..Default::default()
             },
             object: self.object()?,
@@ -841,8 +1015,8 @@ impl Scenario {
         })
     }
 
-    /// The trial settings.
-    pub fn trial(&self) -> TrialConfig {
+    /// The trial settings (`hand` resolves pad names).
+    pub fn trial(&self, hand: &HandModel) -> TrialConfig {
         let w = &self.world;
         let mut estimator = EstimatorConfig::default();
         if let Some(mu) = self.controller.mu {
@@ -882,6 +1056,55 @@ impl Scenario {
                     PerturbationSpec::Friction { time, mu } => Perturbation::Friction {
                         time: *time,
                         mu: *mu,
+                    },
+                    PerturbationSpec::Torque { start, end, torque } => Perturbation::Torque {
+                        start: *start,
+                        end: *end,
+                        torque: Vector3::from(*torque),
+                    },
+                    PerturbationSpec::Impulse { time, impulse } => Perturbation::Impulse {
+                        time: *time,
+                        impulse: Vector3::from(*impulse),
+                    },
+                    PerturbationSpec::Lift { start, end, height } => Perturbation::Wrist {
+                        start: *start,
+                        end: *end,
+                        motion: WristMotion::Lift { height: *height },
+                    },
+                    PerturbationSpec::Shake {
+                        start,
+                        end,
+                        axis,
+                        amplitude,
+                        frequency,
+                    } => Perturbation::Wrist {
+                        start: *start,
+                        end: *end,
+                        motion: WristMotion::Shake {
+                            axis: Vector3::from(*axis),
+                            amplitude: *amplitude,
+                            frequency: *frequency,
+                        },
+                    },
+                    PerturbationSpec::Rotate { start, end, rpy } => Perturbation::Wrist {
+                        start: *start,
+                        end: *end,
+                        motion: WristMotion::Rotate {
+                            rpy: Vector3::from(*rpy),
+                        },
+                    },
+                    PerturbationSpec::SensorFault {
+                        time,
+                        pad,
+                        dead_fraction,
+                        noise_std,
+                    } => Perturbation::SensorFault {
+                        time: *time,
+                        pad: pad
+                            .as_ref()
+                            .and_then(|n| hand.pads.iter().position(|p| &p.name == n)),
+                        dead_fraction: *dead_fraction,
+                        noise_std: *noise_std,
                     },
                 })
                 .collect(),

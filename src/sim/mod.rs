@@ -663,6 +663,11 @@ impl World {
         self.body_pose(0)
     }
 
+    /// Whether the palm follows [`World::set_palm_target`] (a driven palm).
+    pub fn is_palm_driven(&self) -> bool {
+        self.hand.wrist.is_some()
+    }
+
     /// Sets where the palm should be at the end of the next step (driven palms only; an
     /// error for a fixed palm).
     pub fn set_palm_target(&mut self, pose: Isometry3<f64>) -> Result<(), SimError> {
