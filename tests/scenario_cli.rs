@@ -178,3 +178,55 @@ fn an_unwritable_output_directory_exits_2_before_running() {
     assert!(err.contains("cannot write"), "{err}");
     assert!(!out.join("summary.json").exists());
 }
+
+#[test]
+fn check_runs_scenarios_in_parallel_and_writes_junit() {
+    let out = tmp();
+    let junit = out.join("check.xml");
+    let (code, stdout, err) = tg(&[
+        "check",
+        "scenarios/three_finger.toml",
+        "scenarios/pull_out.toml",
+        "--junit",
+        junit.to_str().unwrap(),
+        "--out",
+        out.join("runs").to_str().unwrap(),
+        "--jobs",
+        "2",
+    ]);
+    assert_eq!(code, 0, "{stdout}{err}");
+    assert!(stdout.contains("2 passed, 0 failed"), "{stdout}");
+    let xml = std::fs::read_to_string(&junit).unwrap();
+    assert!(
+        xml.contains("tests=\"2\" failures=\"0\" errors=\"0\"") && xml.contains("pull_out.toml"),
+        "{xml}"
+    );
+    assert!(out.join("runs/three_finger/summary.json").is_file());
+}
+
+#[test]
+fn check_refuses_to_run_when_one_file_is_bad() {
+    let dir = tmp();
+    std::fs::copy("scenarios/three_finger.toml", dir.join("a.toml")).unwrap();
+    let text = std::fs::read_to_string(dir.join("a.toml"))
+        .unwrap()
+        .replace(
+            "../assets",
+            &format!("{}/assets", env!("CARGO_MANIFEST_DIR")),
+        );
+    std::fs::write(dir.join("a.toml"), &text).unwrap();
+    std::fs::write(
+        dir.join("b.toml"),
+        text.replace("duration = 1.5", "duration = -1.0"),
+    )
+    .unwrap();
+    let (code, stdout, err) = tg(&[
+        "check",
+        dir.to_str().unwrap(),
+        "--out",
+        tmp().to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2, "{stdout}{err}");
+    assert!(err.contains("b.toml") && err.contains("duration"), "{err}");
+    assert!(!stdout.contains("passed"), "nothing ran: {stdout}");
+}

@@ -158,9 +158,11 @@ pub struct GraspSpec {
     pub pose: Option<String>,
     /// ... or explicit joint values (joints not named keep the open pose).
     pub joints: Option<BTreeMap<String, f64>>,
-    /// Then push every pad this far further along its normal, m (default 0).
+    /// Then push pads this far further along their normals, m (default 0).
     #[serde(default)]
     pub squeeze: f64,
+    /// Which pads the squeeze pushes, by name (default: every pad).
+    pub squeeze_pads: Option<Vec<String>>,
     /// Ramp time from the open pose to the grasp, s (default 0.3).
     #[serde(default = "d_close")]
     pub close_time: f64,
@@ -1001,7 +1003,18 @@ impl Scenario {
             }
         }
         if self.grasp.squeeze > 0.0 {
-            let pads: Vec<usize> = (0..hand.pads.len()).collect();
+            let pads: Vec<usize> = match &self.grasp.squeeze_pads {
+                None => (0..hand.pads.len()).collect(),
+                Some(names) => names
+                    .iter()
+                    .map(|n| {
+                        hand.pads
+                            .iter()
+                            .position(|p| &p.name == n)
+                            .ok_or_else(|| format!("no pad '{n}'"))
+                    })
+                    .collect::<Result<_, _>>()?,
+            };
             q = crate::grasp::squeeze_targets(hand, &q, &pads, self.grasp.squeeze);
         }
         Ok(GraspSetup {
