@@ -1,5 +1,5 @@
 //! Run directories: `summary.json` (deterministic), `timing.json` (wall clock),
-//! `timeseries.csv` (one row per control tick). Files are written to a temporary name and
+//! `timeseries.csv` (one row per control tick), `taxels.npy` (ticks × pads × taxels). Files are written to a temporary name and
 //! renamed, so a half-written file never looks complete.
 
 use crate::runner::TrialOutcome;
@@ -159,7 +159,26 @@ pub fn timeseries_csv(o: &TrialOutcome) -> String {
     s
 }
 
-/// Writes `summary.json`, `timing.json` and `timeseries.csv` into `dir`.
+/// The recorded taxel readings as a `.npy` array (float32, ticks × pads × taxels, Pa).
+pub fn taxels_npy(o: &TrialOutcome) -> Vec<u8> {
+    let (pads, taxels) = o.taxel_shape;
+    let ticks = o.taxels.len().checked_div(pads * taxels).unwrap_or(0);
+    let mut buf = Vec::new();
+    use npyz::WriterBuilder;
+    let mut w = npyz::WriteOptions::<f32>::new()
+        .default_dtype()
+        .shape(&[ticks as u64, pads as u64, taxels as u64])
+        .writer(&mut buf)
+        .begin_nd()
+        .expect("in-memory writer");
+    w.extend(o.taxels[..ticks * pads * taxels].iter().copied())
+        .expect("in-memory writer");
+    w.finish().expect("in-memory writer");
+    buf
+}
+
+/// Writes `summary.json`, `timing.json`, `timeseries.csv` and (when recorded)
+/// `taxels.npy` into `dir`.
 pub fn write_run(
     dir: &Path,
     summary: &serde_json::Value,
@@ -173,6 +192,9 @@ pub fn write_run(
         "mean_control_us_per_tick": o.control_time / o.ticks.len().max(1) as f64 * 1e6,
     });
     write_atomic(&dir.join("timeseries.csv"), timeseries_csv(o).as_bytes())?;
+    if !o.taxels.is_empty() {
+        write_atomic(&dir.join("taxels.npy"), &taxels_npy(o))?;
+    }
     write_atomic(
         &dir.join("timing.json"),
         serde_json::to_string_pretty(&timing)

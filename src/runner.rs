@@ -171,6 +171,9 @@ pub struct TrialConfig {
     /// The object counts as dropped when it has moved this far from where the plan had it
     /// (in the palm frame), m (default 0.05).
     pub drop_distance: f64,
+    /// Keep every control tick's pressure readings in [`TrialOutcome::taxels`] (default
+    /// false).
+    pub record_taxels: bool,
 }
 
 impl Default for TrialConfig {
@@ -184,6 +187,7 @@ impl Default for TrialConfig {
             duration: 2.0,
             perturbations: Vec::new(),
             drop_distance: 0.05,
+            record_taxels: false,
         }
     }
 }
@@ -249,6 +253,11 @@ pub struct TrialOutcome {
     pub physics_time: f64,
     /// Wall time spent in the controller, s.
     pub control_time: f64,
+    /// With `record_taxels`: the pressure readings (Pa) of every pad at every control
+    /// tick, ticks × pads × taxels, row-major (pads with fewer taxels padded with NaN).
+    pub taxels: Vec<f32>,
+    /// (pads, taxels per pad) of `taxels`.
+    pub taxel_shape: (usize, usize),
 }
 
 /// Runs one trial.
@@ -322,6 +331,14 @@ pub fn run_trial(
     let (mut max_slip, mut final_slip) = (0.0f64, 0.0);
     let mut dropped = false;
     let mut sliding = vec![0.0f64; pads];
+    let max_taxels = tactile
+        .synth
+        .pads
+        .iter()
+        .map(|p| p.layout.len())
+        .max()
+        .unwrap_or(0);
+    let mut taxels: Vec<f32> = Vec::new();
     let perturb_times: Vec<f64> = cfg
         .perturbations
         .iter()
@@ -482,6 +499,13 @@ pub fn run_trial(
         } else {
             0.0
         };
+        if cfg.record_taxels {
+            for r in tactile.readings() {
+                let p = r.pressure();
+                taxels.extend(p.iter().map(|v| *v as f32));
+                taxels.extend(std::iter::repeat_n(f32::NAN, max_taxels - p.len()));
+            }
+        }
         ticks.push(TickRecord {
             time: t + dt,
             estimates: mean,
@@ -514,6 +538,8 @@ pub fn run_trial(
         wall_time: start.elapsed().as_secs_f64(),
         physics_time,
         control_time,
+        taxels,
+        taxel_shape: (pads, max_taxels),
     })
 }
 

@@ -71,6 +71,20 @@ fn the_default_scenario_passes_and_a_bare_name_is_found_in_scenarios() {
     let rows: Vec<&str> = csv.lines().collect();
     assert_eq!(rows.len(), 201, "header + one row per control tick");
     assert_eq!(rows[0].split(',').count(), rows[1].split(',').count());
+    // taxels.npy: ticks x pads x taxels, float32 pressures, readable by an npy reader.
+    let bytes = std::fs::read(out_dir.join("taxels.npy")).unwrap();
+    let npy = npyz::NpyFile::new(&bytes[..]).unwrap();
+    assert_eq!(npy.shape(), &[200, 4, 64]);
+    let data: Vec<f32> = npy.into_vec().unwrap();
+    assert!(data.iter().all(|v| v.is_finite() && *v >= 0.0));
+    // Every pad is pressed at the last tick (the cube is held).
+    let last = &data[199 * 256..];
+    for p in 0..4 {
+        assert!(
+            last[p * 64..(p + 1) * 64].iter().any(|v| *v > 0.0),
+            "pad {p} reads nothing"
+        );
+    }
 }
 
 #[test]

@@ -1122,6 +1122,7 @@ impl Scenario {
                 })
                 .collect(),
             drop_distance: 0.05,
+            record_taxels: true,
         }
     }
 }
