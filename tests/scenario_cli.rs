@@ -244,3 +244,51 @@ fn check_refuses_to_run_when_one_file_is_bad() {
     assert!(err.contains("b.toml") && err.contains("duration"), "{err}");
     assert!(!stdout.contains("passed"), "nothing ran: {stdout}");
 }
+
+#[test]
+fn convergence_and_late_margin_expectations_can_pass_and_fail() {
+    let only = |ctrl: &str, expect: &str| {
+        variant(|t| {
+            let head = t
+                .split("[expect]")
+                .next()
+                .unwrap()
+                .replace("name = \"qp\"", &format!("name = \"{ctrl}\""));
+            format!("{head}[expect]\n{expect}\n")
+        })
+    };
+    let run = |p: &Path| {
+        tg(&[
+            "scenario",
+            p.to_str().unwrap(),
+            "--out",
+            tmp().to_str().unwrap(),
+        ])
+        .0
+    };
+    // The open loop never refines: converged at once (here with a zero payload, so that it
+    // also keeps the cube). The qp keeps refining after the payload: not converged.
+    let no_payload = variant(|t| {
+        let head = t
+            .split("[expect]")
+            .next()
+            .unwrap()
+            .replace("name = \"qp\"", "name = \"open-loop\"");
+        format!(
+            "{}[expect]\nconverged_within = 0.5\n",
+            head.replace("mass = 0.2", "mass = 0.0")
+        )
+    });
+    assert_eq!(run(&no_payload), 0);
+    assert_eq!(run(&only("qp", "converged_within = 0.5")), 1);
+    // Before the payload the pinch has about 0.15 N of margin; after it, the qp grasp
+    // sits on the cone at times.
+    assert_eq!(
+        run(&only(
+            "qp",
+            "min_margin_after = { time = 0.0, margin = 0.1 }"
+        )),
+        1
+    );
+    assert_eq!(run(&only("open-loop", "held = false")), 0);
+}

@@ -471,6 +471,21 @@ pub struct ExpectSpec {
     pub max_contact_slip: Option<f64>,
     /// After every perturbation, the true margin is back above zero within this many s.
     pub margin_recovered_within: Option<f64>,
+    /// From `time` s on, the minimum true friction margin stays ≥ `margin` N.
+    pub min_margin_after: Option<MarginAfter>,
+    /// After the last perturbation, the controller has stopped refining (holds its
+    /// targets for the rest of the trial, at least 0.2 s) within this many s.
+    pub converged_within: Option<f64>,
+}
+
+/// `min_margin_after = { time, margin }`.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MarginAfter {
+    /// From when, s.
+    pub time: f64,
+    /// Least margin, N.
+    pub margin: f64,
 }
 
 /// One expectation checked against an outcome.
@@ -512,6 +527,45 @@ impl ExpectSpec {
                 expected: format!("<= {:.2} mm", m * 1e3),
                 actual: format!("{:.2} mm", o.contact_slip * 1e3),
                 pass: o.contact_slip <= m && !o.dropped,
+            });
+        }
+        if let Some(m) = self.min_margin_after {
+            let min = o
+                .ticks
+                .iter()
+                .filter(|t| t.time >= m.time)
+                .map(|t| t.min_true_margin)
+                .fold(f64::INFINITY, f64::min);
+            out.push(Check {
+                name: "min_margin_after".into(),
+                expected: format!(">= {} N from {} s", m.margin, m.time),
+                actual: if min.is_finite() {
+                    format!("{min:.3} N")
+                } else {
+                    "no ticks".into()
+                },
+                pass: min.is_finite() && min >= m.margin && !o.dropped,
+            });
+        }
+        if let Some(w) = self.converged_within {
+            let last = perturbation_times.iter().copied().fold(0.0, f64::max);
+            let end = o.ticks.last().map_or(0.0, |t| t.time);
+            // The earliest tick after which every tick holds.
+            let mut since = None;
+            for t in o.ticks.iter().rev() {
+                if t.status != crate::refine::ControlStatus::Hold {
+                    break;
+                }
+                since = Some(t.time);
+            }
+            let ok = since.is_some_and(|t0| t0 <= last + w + 1e-9 && end - t0 >= 0.2 - 1e-9);
+            out.push(Check {
+                name: "converged_within".into(),
+                expected: format!("holding from <= {w} s after {last} s"),
+                actual: since.map_or("still refining at the end".into(), |t0| {
+                    format!("holding from {:.3} s after", t0 - last)
+                }),
+                pass: ok && !o.dropped,
             });
         }
         if let Some(w) = self.margin_recovered_within {
@@ -865,6 +919,28 @@ impl Scenario {
             return err(&["object", "pose_error"], "expected finite numbers".into());
         }
         let e = &self.expect;
+        if let Some(m) = e.min_margin_after
+            && !(m.time.is_finite()
+                && m.time >= 0.0
+                && m.time < self.duration
+                && m.margin.is_finite())
+        {
+            return err(
+                &["expect", "min_margin_after"],
+                format!(
+                    "expected a time in [0, duration = {}) s and a finite margin",
+                    self.duration
+                ),
+            );
+        }
+        if let Some(v) = e.converged_within
+            && !nonneg(v)
+        {
+            return err(
+                &["expect", "converged_within"],
+                format!("expected a value >= 0 s, got {v}"),
+            );
+        }
         for (k, v) in [
             ("max_slip", e.max_slip),
             ("max_contact_slip", e.max_contact_slip),
