@@ -154,8 +154,25 @@ pub struct GraspSetup {
     pub placement: HandPlacement,
     /// The object resting on the table between the open fingers.
     pub object: ObjectSpec,
-    /// Joint targets of the grasp.
+    /// Joint targets of the grasp (ignored when `close_until_contact` is set).
     pub grasp: DVector<f64>,
+    /// Close each finger until its pad touches, then squeeze (instead of `grasp`).
+    pub close_until_contact: Option<CloseUntilContact>,
+}
+
+/// The closing strategy "close each finger until its pad touches, then squeeze": each
+/// finger's joints ramp from the open pose towards `toward`; a finger stops where its pad's
+/// *estimated* contact flag comes on (tactile sensing only, no ground truth); then every
+/// touching pad is pushed `squeeze` metres along its normal (see [`squeeze_targets`]).
+/// A new object needs no hand-tuned grasp angles.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CloseUntilContact {
+    /// The pose the fingers close towards (reached only by fingers that touch nothing).
+    pub toward: DVector<f64>,
+    /// Push past first contact, m.
+    pub squeeze: f64,
+    /// The pads that take part (by index).
+    pub pads: Vec<usize>,
 }
 
 impl GraspSetup {
@@ -175,6 +192,7 @@ impl GraspSetup {
             },
             object: cube,
             grasp: hand.poses.get("pinch_cube50")?.clone(),
+            close_until_contact: None,
         })
     }
 
@@ -199,6 +217,7 @@ impl GraspSetup {
                 pose: Isometry3::translation(0.0, 0.0, 0.03),
             },
             grasp: hand.poses.get("pinch_sphere60")?.clone(),
+            close_until_contact: None,
         })
     }
 
@@ -230,6 +249,7 @@ impl GraspSetup {
                 pose: Isometry3::translation(palm.x + c_rel.x, palm.y + c_rel.y, r),
             },
             grasp,
+            close_until_contact: None,
         })
     }
 

@@ -297,10 +297,50 @@ pub fn run_trial(
     let n_close = steps(cfg.closing.close_time).max(1);
     let total_closing = n_close + steps(cfg.closing.squeeze_time) + steps(cfg.closing.settle_time);
     let tare_at = n_close + steps(cfg.closing.squeeze_time);
+    // Close-until-contact: per pad, the fraction of the ramp at which it touched.
+    let kin = crate::model::Kinematics::new(hand);
+    let strategy = setup.close_until_contact.as_ref();
+    let pad_joints: Vec<Vec<usize>> = hand
+        .pads
+        .iter()
+        .map(|p| kin.chain(p.body).to_vec())
+        .collect();
+    let mut touched_at: Vec<Option<f64>> = vec![None; hand.pads.len()];
+    let mut targets_now = open.clone();
     for i in 0..total_closing {
         if i < n_close {
             let s = (i + 1) as f64 / n_close as f64;
-            world.set_joint_targets((&open * (1.0 - s) + &setup.grasp * s).as_slice())?;
+            match strategy {
+                None => targets_now = &open * (1.0 - s) + &setup.grasp * s,
+                Some(c) => {
+                    let mut frac = DVector::from_element(n, s);
+                    for &p in &c.pads {
+                        if touched_at[p].is_none() && perception.estimates()[p].in_contact {
+                            touched_at[p] = Some(s);
+                        }
+                        if let Some(sp) = touched_at[p] {
+                            for &j in &pad_joints[p] {
+                                frac[j] = frac[j].min(sp);
+                            }
+                        }
+                    }
+                    targets_now = open.zip_zip_map(&c.toward, &frac, |o, t, f| o + f * (t - o));
+                }
+            }
+            world.set_joint_targets(targets_now.as_slice())?;
+        }
+        if i == n_close
+            && let Some(c) = strategy
+        {
+            // Squeeze the pads that touched from where they touched.
+            let pads: Vec<usize> = c
+                .pads
+                .iter()
+                .copied()
+                .filter(|p| touched_at[*p].is_some())
+                .collect();
+            let squeezed = crate::grasp::squeeze_targets(hand, &targets_now, &pads, c.squeeze);
+            world.set_joint_targets(squeezed.as_slice())?;
         }
         if i == tare_at {
             perception.tare();

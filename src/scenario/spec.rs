@@ -163,6 +163,9 @@ pub struct GraspSpec {
     pub squeeze: f64,
     /// Which pads the squeeze pushes, by name (default: every pad).
     pub squeeze_pads: Option<Vec<String>>,
+    /// Instead of `pose`/`joints`: close each finger towards this named pose until its pad
+    /// touches (by the tactile contact flag), then push `squeeze` m along the normals.
+    pub close_toward: Option<String>,
     /// Ramp time from the open pose to the grasp, s (default 0.3).
     #[serde(default = "d_close")]
     pub close_time: f64,
@@ -721,17 +724,19 @@ impl Scenario {
             return err(&["object", "pose"], "expected finite numbers".into());
         }
         let g = &self.grasp;
-        match (&g.pose, &g.joints) {
-            (None, None) => {
-                return err(
-                    &["grasp"],
-                    "expected `pose` (a named pose) or `joints`".into(),
-                );
-            }
-            (Some(_), Some(_)) => {
-                return err(&["grasp"], "expected `pose` or `joints`, not both".into());
-            }
-            _ => {}
+        let given = [
+            g.pose.is_some(),
+            g.joints.is_some(),
+            g.close_toward.is_some(),
+        ]
+        .iter()
+        .filter(|b| **b)
+        .count();
+        if given != 1 {
+            return err(
+                &["grasp"],
+                "expected exactly one of `pose` (a named pose), `joints`, or `close_toward` (close until contact)".into(),
+            );
         }
         if let Some(j) = &g.joints {
             for (k, v) in j {
@@ -971,6 +976,19 @@ impl Scenario {
                 msg: format!("{}: {msg}", keys.join(".")),
             })
         };
+        if let Some(p) = &self.grasp.close_toward
+            && !hand.poses.contains_key(p)
+        {
+            let names: Vec<&str> = hand.poses.keys().map(|s| s.as_str()).collect();
+            return err(
+                &["grasp", "close_toward"],
+                format!(
+                    "no pose '{p}' in {} (has: {})",
+                    self.hand.file.display(),
+                    names.join(", ")
+                ),
+            );
+        }
         if let Some(p) = &self.grasp.pose
             && !hand.poses.contains_key(p)
         {
@@ -1078,7 +1096,31 @@ impl Scenario {
                 q[i] = hand.joints[i].clamp(*v);
             }
         }
-        if self.grasp.squeeze > 0.0 {
+        let pads: Vec<usize> = match &self.grasp.squeeze_pads {
+            None => (0..hand.pads.len()).collect(),
+            Some(names) => names
+                .iter()
+                .map(|n| {
+                    hand.pads
+                        .iter()
+                        .position(|p| &p.name == n)
+                        .ok_or_else(|| format!("no pad '{n}'"))
+                })
+                .collect::<Result<_, _>>()?,
+        };
+        let close_until_contact = match &self.grasp.close_toward {
+            Some(name) => Some(crate::grasp::CloseUntilContact {
+                toward: hand
+                    .poses
+                    .get(name)
+                    .ok_or_else(|| format!("no pose '{name}'"))?
+                    .clone(),
+                squeeze: self.grasp.squeeze,
+                pads: pads.clone(),
+            }),
+            None => None,
+        };
+        if self.grasp.squeeze > 0.0 && close_until_contact.is_none() {
             let pads: Vec<usize> = match &self.grasp.squeeze_pads {
                 None => (0..hand.pads.len()).collect(),
                 Some(names) => names
@@ -1101,6 +1143,7 @@ impl Scenario {
             },
             object: self.object()?,
             grasp: q,
+            close_until_contact,
         })
     }
 
