@@ -277,6 +277,12 @@ fn scenario(
     let (outcome, checks) = (run.outcome, run.checks);
     let summary = tactile_grasp::report::summary(&path, &sc.spec, &outcome, &checks);
     tactile_grasp::report::write_run(&dir, &summary, &outcome)?;
+    let names: Vec<String> = sc.hand.pads.iter().map(|p| p.name.clone()).collect();
+    if let Err(e) =
+        tactile_grasp::plots::write_plots(&dir, &outcome, &names, &sc.spec.perturbation_times())
+    {
+        eprintln!("warning: {}: plots not written: {e}", dir.display());
+    }
     let passed = checks.iter().all(|c| c.pass);
     println!(
         "{}: {} with {} ({} s, seed {}): {}",

@@ -258,6 +258,8 @@ pub struct TrialOutcome {
     pub taxels: Vec<f32>,
     /// (pads, taxels per pad) of `taxels`.
     pub taxel_shape: (usize, usize),
+    /// Rows and columns of each pad's grid.
+    pub taxel_grids: Vec<(usize, usize)>,
 }
 
 /// Runs one trial.
@@ -580,6 +582,12 @@ pub fn run_trial(
         control_time,
         taxels,
         taxel_shape: (pads, max_taxels),
+        taxel_grids: tactile
+            .synth
+            .pads
+            .iter()
+            .map(|p| (p.layout.rows, p.layout.cols))
+            .collect(),
     })
 }
 

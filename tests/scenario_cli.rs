@@ -292,3 +292,16 @@ fn convergence_and_late_margin_expectations_can_pass_and_fail() {
     );
     assert_eq!(run(&only("open-loop", "held = false")), 0);
 }
+
+#[test]
+fn the_run_directory_has_readable_png_plots() {
+    let out = tmp();
+    let (code, _, err) = tg(&["scenario", "slip.toml", "--out", out.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(!err.contains("plots not written"), "{err}");
+    for f in ["margins.png", "forces.png", "taxels.png"] {
+        let bytes = std::fs::read(out.join(f)).unwrap();
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{f} is a PNG");
+        assert!(bytes.len() > 10_000, "{f} has content");
+    }
+}

@@ -1,0 +1,284 @@
+//! PNG plots of a run: margins and normal forces over time with the perturbations marked,
+//! and taxel heat maps of every pad at the moments that matter. Drawn as SVG with plotters,
+//! rasterised with resvg using the bundled DejaVu Sans (no system fonts needed).
+
+use crate::runner::TrialOutcome;
+use plotters::prelude::*;
+use std::path::Path;
+
+const FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
+const PADS: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+];
+
+fn png(svg: &str, path: &Path) -> Result<(), String> {
+    use resvg::{tiny_skia, usvg};
+    let mut opt = usvg::Options::default();
+    opt.fontdb_mut().load_font_data(FONT.to_vec());
+    opt.fontdb_mut().set_sans_serif_family("DejaVu Sans");
+    opt.font_family = "DejaVu Sans".into();
+    let tree = usvg::Tree::from_str(svg, &opt).map_err(|e| e.to_string())?;
+    let size = tree.size().to_int_size();
+    let mut pixmap = tiny_skia::Pixmap::new(size.width(), size.height()).ok_or("empty plot")?;
+    pixmap.fill(tiny_skia::Color::WHITE);
+    resvg::render(&tree, tiny_skia::Transform::default(), &mut pixmap.as_mut());
+    let bytes = pixmap.encode_png().map_err(|e| e.to_string())?;
+    std::fs::write(path, bytes).map_err(|e| e.to_string())
+}
+
+/// A named line: label, colour, thin (a reference line), points.
+type Series = (String, RGBColor, bool, Vec<(f64, f64)>);
+
+/// A time-series plot: one line per series, vertical markers at `marks`.
+fn series_plot(
+    title: &str,
+    y_label: &str,
+    series: &[Series],
+    marks: &[f64],
+    path: &Path,
+) -> Result<(), String> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (900, 420)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let (mut x0, mut x1, mut y0, mut y1) = (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        );
+        for (_, _, _, pts) in series {
+            for &(x, y) in pts {
+                if x.is_finite() && y.is_finite() {
+                    x0 = x0.min(x);
+                    x1 = x1.max(x);
+                    y0 = y0.min(y);
+                    y1 = y1.max(y);
+                }
+            }
+        }
+        if !x0.is_finite() {
+            (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
+        }
+        let pad = ((y1 - y0) * 0.08).max(1e-3);
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x0..x1.max(x0 + 1e-3), (y0 - pad)..(y1 + pad))
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc("time (s)")
+            .y_desc(y_label)
+            .label_style(("sans-serif", 14))
+            .draw()
+            .map_err(|e| e.to_string())?;
+        for &m in marks {
+            chart
+                .draw_series(LineSeries::new(
+                    vec![(m, y0 - pad), (m, y1 + pad)],
+                    RED.stroke_width(1),
+                ))
+                .map_err(|e| e.to_string())?;
+        }
+        for (name, color, thin, pts) in series {
+            let style = if *thin {
+                color.mix(0.55).stroke_width(1)
+            } else {
+                color.stroke_width(2)
+            };
+            let c = *color;
+            chart
+                .draw_series(LineSeries::new(
+                    pts.iter().copied().filter(|p| p.1.is_finite()),
+                    style,
+                ))
+                .map_err(|e| e.to_string())?
+                .label(name.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 13))
+            .position(SeriesLabelPosition::LowerRight)
+            .draw()
+            .map_err(|e| e.to_string())?;
+        root.present().map_err(|e| e.to_string())?;
+    }
+    png(&svg, path)
+}
+
+/// Writes `margins.png`, `forces.png` and (with recorded taxels) `taxels.png` into `dir`.
+pub fn write_plots(
+    dir: &Path,
+    o: &TrialOutcome,
+    pad_names: &[String],
+    marks: &[f64],
+) -> Result<(), String> {
+    let pads = pad_names.len();
+    let mut margins = vec![(
+        "min true margin (all pads)".to_string(),
+        RGBColor(0, 0, 0),
+        false,
+        o.ticks
+            .iter()
+            .map(|t| (t.time, t.min_true_margin))
+            .collect::<Vec<_>>(),
+    )];
+    for p in 0..pads {
+        margins.push((
+            format!("{}: estimated γ", pad_names[p]),
+            PADS[p % PADS.len()],
+            true,
+            o.ticks
+                .iter()
+                .map(|t| (t.time, t.estimates[p].gamma))
+                .collect(),
+        ));
+    }
+    series_plot(
+        &format!("Friction margins, {} (red: perturbations)", o.controller),
+        "margin γ = μ F_n − |f_t| (N)",
+        &margins,
+        marks,
+        &dir.join("margins.png"),
+    )?;
+    let mut forces = Vec::new();
+    for p in 0..pads {
+        forces.push((
+            format!("{}: estimated", pad_names[p]),
+            PADS[p % PADS.len()],
+            false,
+            o.ticks
+                .iter()
+                .map(|t| (t.time, t.estimates[p].f_n))
+                .collect::<Vec<_>>(),
+        ));
+        forces.push((
+            format!("{}: true", pad_names[p]),
+            PADS[p % PADS.len()],
+            true,
+            o.ticks
+                .iter()
+                .map(|t| (t.time, t.errors[p].true_f_n))
+                .collect(),
+        ));
+    }
+    series_plot(
+        &format!(
+            "Normal force per pad, {} (red: perturbations)",
+            o.controller
+        ),
+        "F_n (N)",
+        &forces,
+        marks,
+        &dir.join("forces.png"),
+    )?;
+    if !o.taxels.is_empty() {
+        taxel_maps(dir, o, pad_names, marks)?;
+    }
+    Ok(())
+}
+
+/// Heat maps of every pad at the start, 50 ms after each perturbation (up to 3) and at the end.
+fn taxel_maps(
+    dir: &Path,
+    o: &TrialOutcome,
+    pad_names: &[String],
+    marks: &[f64],
+) -> Result<(), String> {
+    let (pads, per) = o.taxel_shape;
+    let ticks = o.ticks.len();
+    if ticks == 0 || pads == 0 {
+        return Ok(());
+    }
+    let tick_at = |t: f64| {
+        o.ticks
+            .iter()
+            .position(|r| r.time >= t)
+            .unwrap_or(ticks - 1)
+    };
+    let mut moments: Vec<(String, usize)> = vec![("start".into(), 0)];
+    for &m in marks.iter().take(3) {
+        moments.push((format!("t = {:.2} s", m + 0.05), tick_at(m + 0.05)));
+    }
+    moments.push(("end".into(), ticks - 1));
+    let frame = |k: usize, p: usize| &o.taxels[(k * pads + p) * per..(k * pads + p + 1) * per];
+    let vmax = moments
+        .iter()
+        .flat_map(|(_, k)| (0..pads).flat_map(move |p| frame(*k, p).iter().copied()))
+        .filter(|v| v.is_finite())
+        .fold(1.0f32, f32::max);
+    let cell = 150u32;
+    let (w, h) = (
+        110 + cell * pads as u32 + 20,
+        60 + cell * moments.len() as u32 + 40,
+    );
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let title = format!(
+            "Taxel pressure, {} (scale 0 – {:.0} kPa)",
+            o.controller,
+            vmax / 1000.0
+        );
+        root.draw(&Text::new(title, (10, 10), ("sans-serif", 18)))
+            .map_err(|e| e.to_string())?;
+        for (pi, name) in pad_names.iter().enumerate() {
+            let x = 110 + cell as i32 * pi as i32;
+            root.draw(&Text::new(name.clone(), (x + 10, 38), ("sans-serif", 15)))
+                .map_err(|e| e.to_string())?;
+        }
+        for (mi, (label, k)) in moments.iter().enumerate() {
+            let y = 60 + cell as i32 * mi as i32;
+            root.draw(&Text::new(
+                label.clone(),
+                (8, y + cell as i32 / 2),
+                ("sans-serif", 14),
+            ))
+            .map_err(|e| e.to_string())?;
+            for p in 0..pads {
+                let (rows, cols) = o.taxel_grids.get(p).copied().unwrap_or((1, per));
+                let x = 110 + cell as i32 * p as i32;
+                let side = (cell as i32 - 12) / rows.max(cols) as i32;
+                let f = frame(*k, p);
+                for i in 0..rows {
+                    for j in 0..cols {
+                        let v = f.get(i * cols + j).copied().unwrap_or(f32::NAN);
+                        let c = if v.is_finite() {
+                            let t = (v / vmax).clamp(0.0, 1.0) as f64;
+                            // Light grey (no pressure, shows the pad) → dark red.
+                            RGBColor(
+                                (235.0 - 40.0 * t) as u8,
+                                (235.0 - 215.0 * t) as u8,
+                                (235.0 - 230.0 * t) as u8,
+                            )
+                        } else {
+                            RGBColor(150, 150, 150)
+                        };
+                        let (x0, y0) = (x + j as i32 * side, y + i as i32 * side);
+                        root.draw(&Rectangle::new(
+                            [(x0, y0), (x0 + side - 1, y0 + side - 1)],
+                            c.filled(),
+                        ))
+                        .map_err(|e| e.to_string())?;
+                    }
+                }
+            }
+        }
+        root.present().map_err(|e| e.to_string())?;
+    }
+    png(&svg, &dir.join("taxels.png"))
+}
