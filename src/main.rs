@@ -162,6 +162,14 @@ enum CliError {
 }
 
 fn main() -> ExitCode {
+    // Die quietly on a closed pipe (`... | head`), like other command-line tools, instead of
+    // panicking inside println!.
+    #[cfg(unix)]
+    // SAFETY: resetting a signal disposition to its default at start-up, before any
+    // threads exist.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     match run(cli) {
         Ok(true) => ExitCode::SUCCESS,
@@ -474,6 +482,9 @@ fn run(cli: Cli) -> Result<bool, CliError> {
             let sc = tactile_grasp::scenario::load(&path)?;
             sc.spec
                 .setup(&sc.hand)
+                .map_err(|e| CliError::Usage(format!("{}: {e}", path.display())))?;
+            sc.spec
+                .trial(&sc.hand)
                 .map_err(|e| CliError::Usage(format!("{}: {e}", path.display())))?;
             println!("{}: ok", path.display());
             Ok(true)

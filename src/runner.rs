@@ -80,6 +80,8 @@ pub enum Perturbation {
         dead_fraction: f64,
         /// New noise level, Pa (`None`: unchanged).
         noise_std: Option<f64>,
+        /// New latency, samples (`None`: unchanged).
+        latency: Option<usize>,
     },
 }
 
@@ -174,6 +176,9 @@ pub struct TrialConfig {
     /// Keep every control tick's pressure readings in [`TrialOutcome::taxels`] (default
     /// false).
     pub record_taxels: bool,
+    /// More objects in the world besides the grasped one (obstacles, a second object
+    /// touching a pad); they are not scored (default none).
+    pub extra_objects: Vec<crate::sim::ObjectSpec>,
 }
 
 impl Default for TrialConfig {
@@ -188,6 +193,7 @@ impl Default for TrialConfig {
             perturbations: Vec::new(),
             drop_distance: 0.05,
             record_taxels: false,
+            extra_objects: Vec::new(),
         }
     }
 }
@@ -283,6 +289,9 @@ pub fn run_trial(
     world_cfg.ground.get_or_insert(Default::default());
     let mut world = World::new(&world_cfg, hand, &setup.placement)?;
     let obj = world.add_object(&setup.object)?;
+    for extra in &cfg.extra_objects {
+        world.add_object(extra)?;
+    }
     let n = hand.num_joints();
     let mut truth = GroundTruth::default();
     let mut q = vec![0.0; n];
@@ -444,6 +453,7 @@ pub fn run_trial(
                     pad,
                     dead_fraction,
                     noise_std,
+                    latency,
                 } if !applied[k] && t >= *time => {
                     let hit: Vec<usize> = match pad {
                         Some(p) => vec![*p],
@@ -458,6 +468,9 @@ pub fn run_trial(
                         s.kill_taxels(&dead);
                         if let Some(sd) = noise_std {
                             s.set_noise_std(*sd);
+                        }
+                        if let Some(l) = latency {
+                            s.set_latency(*l);
                         }
                     }
                     applied[k] = true;

@@ -68,7 +68,19 @@ pub fn load(path: &Path) -> Result<LoadedScenario, ScenarioError> {
         source,
     })?;
     let spec = parse(&text, path)?;
-    let hand = HandModel::load(&spec.hand.file)?;
+    let mut hand = HandModel::load(&spec.hand.file)?;
+    // Sensor layout overrides apply to every pad.
+    for p in &mut hand.pads {
+        if let Some(r) = spec.sensor.rows {
+            p.taxels.rows = r;
+        }
+        if let Some(c) = spec.sensor.cols {
+            p.taxels.cols = c;
+        }
+        if let Some(t) = spec.sensor.three_axis {
+            p.taxels.three_axis = t;
+        }
+    }
     spec.check_against_hand(&hand, &text, path)?;
     Ok(LoadedScenario {
         path: path.to_path_buf(),
@@ -185,7 +197,11 @@ pub fn execute(sc: &LoadedScenario) -> Result<ScenarioRun, String> {
             sc.spec.controller.name
         )
     })?;
-    let outcome = crate::runner::run_trial(hand, &setup, &sc.spec.trial(hand), ctl.as_mut())
+    let trial = sc
+        .spec
+        .trial(hand)
+        .map_err(|e| format!("{}: {e}", sc.path.display()))?;
+    let outcome = crate::runner::run_trial(hand, &setup, &trial, ctl.as_mut())
         .map_err(|e| format!("{}: {e}", sc.path.display()))?;
     let checks = sc
         .spec

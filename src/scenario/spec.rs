@@ -216,6 +216,12 @@ pub struct SensorSpec {
     pub latency: usize,
     /// First-order lag time constant, s.
     pub lag_tau: f64,
+    /// Override every pad's taxel rows (absent: the hand's).
+    pub rows: Option<usize>,
+    /// Override every pad's taxel columns (absent: the hand's).
+    pub cols: Option<usize>,
+    /// Override every pad's 3-axis flag (absent: the hand's).
+    pub three_axis: Option<bool>,
 }
 
 impl SensorSpec {
@@ -421,6 +427,8 @@ pub enum PerturbationSpec {
         dead_fraction: f64,
         /// New noise standard deviation, Pa (absent: unchanged).
         noise_std: Option<f64>,
+        /// New latency, samples (absent: unchanged).
+        latency: Option<usize>,
     },
 }
 
@@ -604,8 +612,11 @@ pub struct Scenario {
     pub world: WorldSpec,
     /// The hand.
     pub hand: HandSpec,
-    /// The object.
+    /// The object to grasp.
     pub object: ObjectSpecToml,
+    /// Other objects in the world (not scored; default none): same fields as `[object]`.
+    #[serde(default)]
+    pub extra_objects: Vec<ObjectSpecToml>,
     /// The planned grasp.
     pub grasp: GraspSpec,
     /// The sensors.
@@ -631,10 +642,12 @@ impl Scenario {
         if self.hand.file.is_relative() {
             self.hand.file = dir.join(&self.hand.file);
         }
-        if let ShapeSpec::Mesh { file, .. } = &mut self.object.shape
-            && file.is_relative()
-        {
-            *file = dir.join(&*file);
+        for o in std::iter::once(&mut self.object).chain(self.extra_objects.iter_mut()) {
+            if let ShapeSpec::Mesh { file, .. } = &mut o.shape
+                && file.is_relative()
+            {
+                *file = dir.join(&*file);
+            }
         }
     }
 
@@ -722,6 +735,57 @@ impl Scenario {
         }
         if !o.pose.xyz.iter().chain(&o.pose.rpy).all(|v| v.is_finite()) {
             return err(&["object", "pose"], "expected finite numbers".into());
+        }
+        for (i, x) in self.extra_objects.iter().enumerate() {
+            let idx = i.to_string();
+            let at = |k: &'static str| ["extra_objects", idx.as_str(), k];
+            if !pos(x.mass) {
+                return err(
+                    &at("mass"),
+                    format!("expected a mass > 0 kg, got {}", x.mass),
+                );
+            }
+            if !nonneg(x.friction) {
+                return err(
+                    &at("friction"),
+                    format!("expected a friction coefficient >= 0, got {}", x.friction),
+                );
+            }
+            if !(0.0..=1.0).contains(&x.restitution) {
+                return err(
+                    &at("restitution"),
+                    format!("expected 0..=1, got {}", x.restitution),
+                );
+            }
+            let ok = match &x.shape {
+                ShapeSpec::Box { size } => size.iter().all(|v| pos(*v)),
+                ShapeSpec::Sphere { radius } => pos(*radius),
+                ShapeSpec::Cylinder { radius, height } | ShapeSpec::Capsule { radius, height } => {
+                    pos(*radius) && pos(*height)
+                }
+                ShapeSpec::Mesh { scale, .. } => scale.iter().all(|v| pos(*v)),
+            };
+            if !ok || !pos(x.scale) {
+                return err(&at("shape"), "expected finite dimensions > 0".into());
+            }
+            if !x
+                .pose
+                .xyz
+                .iter()
+                .chain(&x.pose.rpy)
+                .chain(&x.pose_error.xyz)
+                .chain(&x.pose_error.rpy)
+                .all(|v| v.is_finite())
+            {
+                return err(&at("pose"), "expected finite numbers".into());
+            }
+        }
+        for (k, v) in [("rows", self.sensor.rows), ("cols", self.sensor.cols)] {
+            if let Some(v) = v
+                && !(1..=64).contains(&v)
+            {
+                return err(&["sensor", k], format!("expected 1..=64 taxels, got {v}"));
+            }
         }
         let g = &self.grasp;
         let given = [
@@ -889,8 +953,17 @@ impl Scenario {
                 PerturbationSpec::SensorFault {
                     dead_fraction,
                     noise_std,
+                    latency,
                     ..
                 } => {
+                    if let Some(l) = latency
+                        && *l > 10_000
+                    {
+                        return err(
+                            &at("latency"),
+                            format!("expected at most 10000 samples, got {l}"),
+                        );
+                    }
                     if !(0.0..=1.0).contains(dead_fraction) {
                         return err(
                             &at("dead_fraction"),
@@ -1035,7 +1108,13 @@ impl Scenario {
 
     /// The object as the simulator takes it.
     pub fn object(&self) -> Result<ObjectSpec, String> {
-        let o = &self.object;
+        to_object(&self.object)
+    }
+}
+
+/// An `[object]` table as the simulator takes it (meshes are loaded here).
+pub fn to_object(o: &ObjectSpecToml) -> Result<ObjectSpec, String> {
+    {
         let k = o.scale;
         let shape = match &o.shape {
             ShapeSpec::Box { size } => ObjectShape::Box {
@@ -1077,7 +1156,9 @@ impl Scenario {
             pose: o.pose.isometry() * o.pose_error.isometry(),
         })
     }
+}
 
+impl Scenario {
     /// The grasp setup: placement, object and grasp targets.
     pub fn setup(&self, hand: &HandModel) -> Result<GraspSetup, String> {
         let mut q = hand.poses["open"].clone();
@@ -1147,14 +1228,19 @@ impl Scenario {
         })
     }
 
-    /// The trial settings (`hand` resolves pad names).
-    pub fn trial(&self, hand: &HandModel) -> TrialConfig {
+    /// The trial settings (`hand` resolves pad names); errors when a mesh cannot be read.
+    pub fn trial(&self, hand: &HandModel) -> Result<TrialConfig, String> {
+        let extra_objects = self
+            .extra_objects
+            .iter()
+            .map(to_object)
+            .collect::<Result<Vec<_>, _>>()?;
         let w = &self.world;
         let mut estimator = EstimatorConfig::default();
         if let Some(mu) = self.controller.mu {
             estimator.mu = mu;
         }
-        TrialConfig {
+        Ok(TrialConfig {
             world: WorldConfig {
                 dt: w.dt,
                 gravity: w.gravity,
@@ -1230,6 +1316,7 @@ impl Scenario {
                         pad,
                         dead_fraction,
                         noise_std,
+                        latency,
                     } => Perturbation::SensorFault {
                         time: *time,
                         pad: pad
@@ -1237,11 +1324,13 @@ impl Scenario {
                             .and_then(|n| hand.pads.iter().position(|p| &p.name == n)),
                         dead_fraction: *dead_fraction,
                         noise_std: *noise_std,
+                        latency: *latency,
                     },
                 })
                 .collect(),
             drop_distance: 0.05,
             record_taxels: true,
-        }
+            extra_objects,
+        })
     }
 }

@@ -268,6 +268,16 @@ impl PadSensor {
         }
     }
 
+    /// Changes the latency from now on, samples (at most 10000): the delay line is refilled
+    /// with the newest sample, so the output holds until the new delay has elapsed.
+    pub fn set_latency(&mut self, latency: usize) {
+        let latency = latency.min(10_000);
+        let newest = self.ring[self.head].clone();
+        self.ring = vec![newest; latency + 1];
+        self.head = 0;
+        self.model.latency = latency;
+    }
+
     /// Changes the noise level from now on (e.g. a noise burst), Pa.
     pub fn set_noise_std(&mut self, noise_std: f64) {
         self.model.noise_std = noise_std.max(0.0);
