@@ -1202,18 +1202,6 @@ impl Scenario {
             None => None,
         };
         if self.grasp.squeeze > 0.0 && close_until_contact.is_none() {
-            let pads: Vec<usize> = match &self.grasp.squeeze_pads {
-                None => (0..hand.pads.len()).collect(),
-                Some(names) => names
-                    .iter()
-                    .map(|n| {
-                        hand.pads
-                            .iter()
-                            .position(|p| &p.name == n)
-                            .ok_or_else(|| format!("no pad '{n}'"))
-                    })
-                    .collect::<Result<_, _>>()?,
-            };
             q = crate::grasp::squeeze_targets(hand, &q, &pads, self.grasp.squeeze);
         }
         Ok(GraspSetup {
