@@ -302,11 +302,20 @@ fn scenario(
         if outcome.held { "held" } else { "not held" }
     );
     println!(
-        "  displacement {:.2} mm (final {:.2}), sliding at the pads {:.2} mm, margin recovered at {:?}",
+        "  displacement {:.2} mm (final {:.2}), sliding at the pads {:.2} mm, true margin back above zero: {}",
         outcome.max_slip * 1e3,
         outcome.final_slip * 1e3,
         outcome.contact_slip * 1e3,
-        outcome.margin_recovered_at
+        if outcome.margin_recovered_at.is_empty() {
+            "no perturbation".to_string()
+        } else {
+            outcome
+                .margin_recovered_at
+                .iter()
+                .map(|r| r.map_or("never".to_string(), |t| format!("at {t:.2} s")))
+                .collect::<Vec<_>>()
+                .join(", ")
+        }
     );
     let st: Vec<String> = outcome
         .statuses
