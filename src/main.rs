@@ -184,7 +184,6 @@ fn main() -> ExitCode {
 fn compare(payload: f64, duration: f64, controllers: &[String]) -> Result<bool, CliError> {
     use tactile_grasp::refine::{CONTROLLER_NAMES, ControllerConfig, by_name};
     use tactile_grasp::runner::{Perturbation, TrialConfig, run_trial};
-    use tactile_grasp::tactile::TaxelLayout;
     if !(0.0..=10.0).contains(&payload) {
         return Err(CliError::Usage(format!(
             "--payload: expected 0..=10 kg, got {payload}"
@@ -207,11 +206,7 @@ fn compare(payload: f64, duration: f64, controllers: &[String]) -> Result<bool, 
     let hand = HandModel::load(path)?;
     let setup = GraspSetup::four_finger_cube(&hand)
         .ok_or_else(|| CliError::Usage(format!("{path}: poses.pinch_cube50: needed")))?;
-    let pitches: Vec<f64> = hand
-        .pads
-        .iter()
-        .map(|p| TaxelLayout::new(&p.shape, &p.taxels).pitch)
-        .collect();
+    let pitches = tactile_grasp::tactile::pad_pitches(&hand);
     let cfg = TrialConfig {
         duration,
         perturbations: vec![Perturbation::Payload {

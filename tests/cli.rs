@@ -1,19 +1,7 @@
 //! The command line: exit codes and one-line errors.
 
-use std::process::Command;
-
-fn tg(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_tactile-grasp"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+mod common;
+use common::tg;
 
 #[test]
 fn hold_default_setup_holds_and_exits_0() {

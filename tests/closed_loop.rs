@@ -8,16 +8,11 @@ use tactile_grasp::grasp::GraspSetup;
 use tactile_grasp::model::HandModel;
 use tactile_grasp::refine::{ControlStatus, ControllerConfig, by_name};
 use tactile_grasp::runner::{Perturbation, TrialConfig, TrialOutcome, run_trial};
-use tactile_grasp::tactile::TaxelLayout;
 
 fn trial(name: &str) -> TrialOutcome {
     let hand = HandModel::load("assets/hands/four_finger/hand.toml").unwrap();
     let setup = GraspSetup::four_finger_cube(&hand).unwrap();
-    let pitches: Vec<f64> = hand
-        .pads
-        .iter()
-        .map(|p| TaxelLayout::new(&p.shape, &p.taxels).pitch)
-        .collect();
+    let pitches = tactile_grasp::tactile::pad_pitches(&hand);
     let cfg = TrialConfig {
         duration: 2.0,
         perturbations: vec![Perturbation::Payload {

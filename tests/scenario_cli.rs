@@ -1,23 +1,11 @@
 //! Issue 5 (first part): the scenario file, `scenario` and `validate` through the binary.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
+use common::tg;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 static N: AtomicUsize = AtomicUsize::new(0);
-
-fn tg(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_tactile-grasp"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
 
 fn tmp() -> PathBuf {
     let d = std::env::temp_dir().join(format!(

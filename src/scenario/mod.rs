@@ -173,17 +173,12 @@ impl ScenarioRun {
 /// Runs a loaded scenario with its controller.
 pub fn execute(sc: &LoadedScenario) -> Result<ScenarioRun, String> {
     use crate::refine::by_name;
-    use crate::tactile::TaxelLayout;
     let hand = &sc.hand;
     let setup = sc
         .spec
         .setup(hand)
         .map_err(|e| format!("{}: {e}", sc.path.display()))?;
-    let pitches: Vec<f64> = hand
-        .pads
-        .iter()
-        .map(|p| TaxelLayout::new(&p.shape, &p.taxels).pitch)
-        .collect();
+    let pitches = crate::tactile::pad_pitches(hand);
     let mut ctl = by_name(
         &sc.spec.controller.name,
         hand,

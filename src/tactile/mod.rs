@@ -12,6 +12,14 @@ pub use synthesis::{PadGeometry, PadLoad, PadMap, Synthesizer};
 use crate::model::HandModel;
 use crate::sim::{GroundTruth, World};
 
+/// The taxel pitch of each pad of `hand`, m (what the controllers scale position errors by).
+pub fn pad_pitches(hand: &HandModel) -> Vec<f64> {
+    hand.pads
+        .iter()
+        .map(|p| TaxelLayout::new(&p.shape, &p.taxels).pitch)
+        .collect()
+}
+
 /// Synthesis plus one sensor per pad: the whole tactile layer of a trial.
 #[derive(Debug)]
 pub struct TactileSystem {

@@ -1,0 +1,17 @@
+//! Helpers shared by the command-line tests.
+
+use std::process::Command;
+
+/// Runs the `tactile-grasp` binary from the crate root: (exit code, stdout, stderr).
+pub fn tg(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_tactile-grasp"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
