@@ -20,6 +20,7 @@ pub mod estimate;
 pub mod grasp;
 pub mod metrics;
 pub mod model;
+pub mod montecarlo;
 pub mod plots;
 pub mod refine;
 pub mod report;

@@ -78,6 +78,65 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Run a Monte Carlo study: a scenario with a [montecarlo] table, N trials, each drawn
+    /// once and run under every controller (paired). Writes study.json, trials.jsonl (one
+    /// line per finished trial, flushed), summary.json, curves.csv, curve_<param>.png and
+    /// timing.json into the output folder and prints a table.
+    ///
+    /// Trial i's draw is a pure function of (--seed, i): the records do not depend on
+    /// --jobs, on resuming or on sharding. Ctrl-C stops cleanly (the running trials finish
+    /// and are kept; a second Ctrl-C exits at once); --resume runs the rest. Exit 0 when
+    /// every trial ran, 130 when interrupted, 2 on bad input.
+    ///
+    /// Examples:
+    ///   tactile-grasp montecarlo scenarios/montecarlo/payload_slip.toml --trials 200
+    ///   tactile-grasp montecarlo payload_slip.toml --trials 50 --controllers open-loop,qp --jobs 2
+    ///   tactile-grasp montecarlo payload_slip.toml --trials 1000 --shard 3/8 --out runs/mc/shard3
+    ///   tactile-grasp montecarlo payload_slip.toml --out runs/mc/payload_slip --resume
+    #[command(verbatim_doc_comment)]
+    Montecarlo {
+        /// The study file (a bare name is looked up in scenarios/montecarlo/ and scenarios/).
+        file: PathBuf,
+        /// Trials in the study (default: [montecarlo] trials, else 100).
+        #[arg(long)]
+        trials: Option<u64>,
+        /// Study seed (default: [montecarlo] seed, else 0).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Worker threads (default: the number of cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Controllers, comma-separated (default: [montecarlo] controllers, else all four).
+        #[arg(long, value_delimiter = ',')]
+        controllers: Option<Vec<String>>,
+        /// Output folder (default runs/montecarlo/<study>, or .../<study>-shard<K>of<N>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Continue the study in the output folder: skip finished trials, run the rest.
+        #[arg(long)]
+        resume: bool,
+        /// Run only slice K of N (0 <= K < N: trials with i % N == K), e.g. a Slurm array
+        /// index or a Kubernetes completion index; combine the slices with `merge`.
+        #[arg(long)]
+        shard: Option<String>,
+        /// Progress as plain lines even on a terminal.
+        #[arg(long)]
+        plain: bool,
+    },
+    /// Combine the folders of a sharded study into one: the same trials.jsonl, statistics
+    /// and curves as one unsharded run.
+    ///
+    /// Example:
+    ///   tactile-grasp merge runs/mc/shard* --out runs/mc/all
+    #[command(verbatim_doc_comment)]
+    Merge {
+        /// The shard folders.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Output folder (must not hold a study yet).
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Check a scenario file and every asset it names, without running it.
     ///
     /// Example:
@@ -159,6 +218,11 @@ enum CliError {
     Scenario(#[from] tactile_grasp::scenario::ScenarioError),
     #[error("{0}")]
     Report(#[from] tactile_grasp::report::ReportError),
+    #[error("{0}")]
+    Study(#[from] tactile_grasp::montecarlo::StudyError),
+    /// Interrupted by the user (exit 130).
+    #[error("interrupted")]
+    Interrupted,
 }
 
 fn main() -> ExitCode {
@@ -174,6 +238,7 @@ fn main() -> ExitCode {
     match run(cli) {
         Ok(true) => ExitCode::SUCCESS,
         Ok(false) => ExitCode::from(1),
+        Err(CliError::Interrupted) => ExitCode::from(130),
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::from(2)
@@ -467,8 +532,169 @@ fn check(
     Ok(all_pass)
 }
 
+/// Set by the first Ctrl-C: no new trial starts.
+static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+#[allow(clippy::too_many_arguments)]
+fn montecarlo(
+    file: &std::path::Path,
+    trials: Option<u64>,
+    seed: Option<u64>,
+    jobs: Option<usize>,
+    controllers: Option<Vec<String>>,
+    out: Option<PathBuf>,
+    resume: bool,
+    shard: Option<String>,
+    plain: bool,
+) -> Result<bool, CliError> {
+    use std::sync::atomic::Ordering;
+    use tactile_grasp::montecarlo::{Progress, RunOptions, Shard, Study, run, table};
+    let path = if file.exists() || file.components().count() > 1 {
+        file.to_path_buf()
+    } else {
+        let mc = std::path::Path::new("scenarios/montecarlo").join(file);
+        if mc.exists() {
+            mc
+        } else {
+            tactile_grasp::scenario::resolve(file)
+        }
+    };
+    let shard = shard
+        .map(|s| Shard::parse(&s))
+        .transpose()
+        .map_err(CliError::Usage)?;
+    let study = Study::load(&path)?;
+    let mc = &study.sampler.spec;
+    let controllers = controllers.unwrap_or_else(|| mc.controllers.clone());
+    for c in &controllers {
+        if !tactile_grasp::refine::CONTROLLER_NAMES.contains(&c.as_str()) {
+            return Err(CliError::Usage(format!(
+                "--controllers: unknown controller '{c}' (expected one of {})",
+                tactile_grasp::refine::CONTROLLER_NAMES.join(", ")
+            )));
+        }
+    }
+    if controllers.is_empty() {
+        return Err(CliError::Usage(
+            "--controllers: expected at least one".into(),
+        ));
+    }
+    let trials = trials.unwrap_or(mc.trials as u64);
+    if trials == 0 || trials > 10_000_000 {
+        return Err(CliError::Usage(format!(
+            "--trials: expected 1..=10000000, got {trials}"
+        )));
+    }
+    let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    if !(1..=256).contains(&jobs) {
+        return Err(CliError::Usage(format!(
+            "--jobs: expected 1..=256, got {jobs}"
+        )));
+    }
+    let stem = path
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("study")
+        .to_string();
+    let out = out.unwrap_or_else(|| {
+        let name = match shard {
+            Some(s) => format!("{stem}-shard{}of{}", s.index, s.count),
+            None => stem.clone(),
+        };
+        PathBuf::from("runs").join("montecarlo").join(name)
+    });
+    let opts = RunOptions {
+        trials,
+        seed: seed.unwrap_or(mc.seed),
+        jobs,
+        controllers,
+        out: out.clone(),
+        resume,
+        shard,
+        progress: if plain {
+            Progress::Lines
+        } else {
+            Progress::Auto
+        },
+    };
+    // First Ctrl-C: finish the running trials and stop; second: exit at once (every
+    // finished trial is already on disk).
+    let _ = ctrlc::set_handler(|| {
+        if STOP.swap(true, Ordering::SeqCst) {
+            eprintln!("\nmontecarlo: second interrupt, exiting now");
+            std::process::exit(130);
+        }
+        eprintln!(
+            "\nmontecarlo: interrupted; finishing the running trials (Ctrl-C again to quit now)"
+        );
+    });
+    eprintln!(
+        "montecarlo: {} ({} trials{}, {} controllers, {} jobs) -> {}",
+        path.display(),
+        opts.trials,
+        shard.map_or(String::new(), |s| format!(
+            ", shard {}/{}",
+            s.index, s.count
+        )),
+        opts.controllers.len(),
+        opts.jobs,
+        out.display()
+    );
+    let r = run(&study, &opts, &STOP)?;
+    print!("{}", table(&r.summary));
+    println!(
+        "{} trials run in {:.1} s ({:.1} trials/min){}; results in {}",
+        r.ran,
+        r.wall,
+        r.ran as f64 / r.wall.max(1e-9) * 60.0,
+        if r.resumed > 0 {
+            format!(", {} resumed", r.resumed)
+        } else {
+            String::new()
+        },
+        out.display()
+    );
+    if r.interrupted {
+        eprintln!(
+            "montecarlo: stopped with {} of {} trials done; continue with --resume --out {}",
+            r.summary.trials_done,
+            r.summary.study.trials_in_slice(),
+            out.display()
+        );
+        return Err(CliError::Interrupted);
+    }
+    Ok(true)
+}
+
 fn run(cli: Cli) -> Result<bool, CliError> {
     match cli.command {
+        Command::Montecarlo {
+            file,
+            trials,
+            seed,
+            jobs,
+            controllers,
+            out,
+            resume,
+            shard,
+            plain,
+        } => montecarlo(
+            &file,
+            trials,
+            seed,
+            jobs,
+            controllers,
+            out,
+            resume,
+            shard,
+            plain,
+        ),
+        Command::Merge { dirs, out } => {
+            let s = tactile_grasp::montecarlo::merge(&dirs, &out)?;
+            print!("{}", tactile_grasp::montecarlo::table(&s));
+            println!("merged {} folders into {}", dirs.len(), out.display());
+            Ok(true)
+        }
         Command::Scenario {
             file,
             controller,

@@ -282,3 +282,79 @@ fn taxel_maps(
     }
     png(&svg, &dir.join("taxels.png"))
 }
+
+/// A robustness curve: per controller `(name, points)`, each point `(x, rate, ci_lo,
+/// ci_hi)`; drawn as lines with 95% interval bars, success rate from 0 to 1.
+pub type CurveSeries = (String, Vec<(f64, f64, f64, f64)>);
+
+/// Writes a robustness-curve PNG (900 × 480).
+pub fn robustness_plot(
+    title: &str,
+    x_label: &str,
+    x_range: (f64, f64),
+    series: &[CurveSeries],
+    path: &Path,
+) -> Result<(), String> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (900, 480)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let xs = series.iter().flat_map(|s| s.1.iter().map(|p| p.0));
+        let (mut x0, mut x1) = xs.fold(x_range, |(a, b), x| (a.min(x), b.max(x)));
+        if !x0.is_finite() {
+            (x0, x1) = (0.0, 1.0);
+        }
+        let pad = ((x1 - x0) * 0.05).max(1e-9 + x0.abs() * 0.05);
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d((x0 - pad)..(x1 + pad), -0.02f64..1.02f64)
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc(x_label)
+            .y_desc("success rate")
+            .label_style(("sans-serif", 14))
+            .draw()
+            .map_err(|e| e.to_string())?;
+        // Offset the controllers a little so their interval bars do not hide each other.
+        let nser = series.len().max(1) as f64;
+        let bin_w = if series.iter().map(|s| s.1.len()).max().unwrap_or(0) > 1 {
+            (x1 - x0) / series.iter().map(|s| s.1.len()).max().unwrap_or(1) as f64
+        } else {
+            pad
+        };
+        for (k, (name, pts)) in series.iter().enumerate() {
+            let c = PADS[k % PADS.len()];
+            let off = (k as f64 - (nser - 1.0) / 2.0) * bin_w * 0.06;
+            chart
+                .draw_series(LineSeries::new(
+                    pts.iter().map(|p| (p.0 + off, p.1)),
+                    c.stroke_width(2),
+                ))
+                .map_err(|e| e.to_string())?
+                .label(name.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
+                });
+            chart
+                .draw_series(
+                    pts.iter()
+                        .map(|p| ErrorBar::new_vertical(p.0 + off, p.2, p.1, p.3, c.filled(), 6)),
+                )
+                .map_err(|e| e.to_string())?;
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 13))
+            .position(SeriesLabelPosition::LowerLeft)
+            .draw()
+            .map_err(|e| e.to_string())?;
+        root.present().map_err(|e| e.to_string())?;
+    }
+    png(&svg, path)
+}

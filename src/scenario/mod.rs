@@ -5,8 +5,10 @@
 //! Errors name the file, the line and column, and what was expected (with the nearest
 //! valid key for a misspelt one).
 
+mod montecarlo;
 mod spec;
 
+pub use montecarlo::{DistKind, Draw, MonteCarloSpec, ParamSpec, Sampler, trial_seed};
 pub use spec::*;
 
 use crate::model::{HandModel, ModelError};
@@ -68,8 +70,19 @@ pub fn load(path: &Path) -> Result<LoadedScenario, ScenarioError> {
         source,
     })?;
     let spec = parse(&text, path)?;
-    let mut hand = HandModel::load(&spec.hand.file)?;
-    // Sensor layout overrides apply to every pad.
+    let hand = hand_with_overrides(&HandModel::load(&spec.hand.file)?, &spec);
+    spec.check_against_hand(&hand, &text, path)?;
+    Ok(LoadedScenario {
+        path: path.to_path_buf(),
+        spec,
+        hand,
+    })
+}
+
+/// The hand with the scenario's sensor layout overrides (`[sensor]` rows, cols,
+/// three_axis) applied to every pad.
+pub fn hand_with_overrides(hand: &HandModel, spec: &Scenario) -> HandModel {
+    let mut hand = hand.clone();
     for p in &mut hand.pads {
         if let Some(r) = spec.sensor.rows {
             p.taxels.rows = r;
@@ -81,12 +94,7 @@ pub fn load(path: &Path) -> Result<LoadedScenario, ScenarioError> {
             p.taxels.three_axis = t;
         }
     }
-    spec.check_against_hand(&hand, &text, path)?;
-    Ok(LoadedScenario {
-        path: path.to_path_buf(),
-        spec,
-        hand,
-    })
+    hand
 }
 
 /// Parses and validates scenario text as if read from `path` (no assets are loaded).

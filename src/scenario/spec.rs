@@ -352,14 +352,27 @@ pub enum PerturbationSpec {
         /// Added mass, kg (may be negative, down to the object's mass).
         mass: f64,
     },
-    /// A force on the object's centre of mass during `[start, end)`.
+    /// A force on the object's centre of mass during `[start, end)`: either `force` as a
+    /// vector, or `magnitude` with `azimuth` (and `elevation`), which is the form to sample
+    /// a direction from in a Monte Carlo study.
     Force {
         /// Start, s.
         start: f64,
         /// End, s.
         end: f64,
-        /// Force, N, world frame.
-        force: [f64; 3],
+        /// Force, N, world frame (or give `magnitude`).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        force: Option<[f64; 3]>,
+        /// Size of the force, N (instead of `force`).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        magnitude: Option<f64>,
+        /// With `magnitude`: direction in the world x-y plane, rad from +x towards +y
+        /// (default 0).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        azimuth: Option<f64>,
+        /// With `magnitude`: angle above the x-y plane, rad (default 0).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        elevation: Option<f64>,
     },
     /// Sets the object's friction coefficient at `time`.
     Friction {
@@ -457,6 +470,24 @@ impl PerturbationSpec {
             | PerturbationSpec::Shake { end, .. }
             | PerturbationSpec::Rotate { end, .. } => *end,
             _ => self.start(),
+        }
+    }
+
+    /// For a force: the force vector, N (from `force`, or from `magnitude`, `azimuth`
+    /// and `elevation`).
+    pub fn force_vector(&self) -> Option<Vector3<f64>> {
+        match self {
+            PerturbationSpec::Force { force: Some(f), .. } => Some(Vector3::from(*f)),
+            PerturbationSpec::Force {
+                magnitude: Some(m),
+                azimuth,
+                elevation,
+                ..
+            } => {
+                let (az, el) = (azimuth.unwrap_or(0.0), elevation.unwrap_or(0.0));
+                Some(*m * Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin()))
+            }
+            _ => None,
         }
     }
 
@@ -631,6 +662,10 @@ pub struct Scenario {
     /// Pass/fail criteria.
     #[serde(default)]
     pub expect: ExpectSpec,
+    /// Distributions for a Monte Carlo study (`tactile-grasp montecarlo`; ignored by
+    /// `scenario`, which runs the nominal values).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub montecarlo: Option<super::MonteCarloSpec>,
 }
 
 fn d_duration() -> f64 {
@@ -892,11 +927,57 @@ impl Scenario {
                         );
                     }
                 }
-                PerturbationSpec::Force { force, .. } => {
-                    if !finite3(force) {
-                        return err(&at("force"), "expected finite numbers".into());
+                PerturbationSpec::Force {
+                    force,
+                    magnitude,
+                    azimuth,
+                    elevation,
+                    ..
+                } => match (force, magnitude) {
+                    (Some(_), Some(_)) => {
+                        return err(
+                            &at("magnitude"),
+                            "give either `force` or `magnitude` (with azimuth, elevation), not both"
+                                .into(),
+                        );
                     }
-                }
+                    (None, None) => {
+                        return err(
+                            &at("type"),
+                            "a force needs `force = [x, y, z]` or `magnitude` (N)".into(),
+                        );
+                    }
+                    (Some(f), None) => {
+                        if !finite3(f) {
+                            return err(&at("force"), "expected finite numbers".into());
+                        }
+                        if azimuth.is_some() || elevation.is_some() {
+                            return err(
+                                &at(if azimuth.is_some() {
+                                    "azimuth"
+                                } else {
+                                    "elevation"
+                                }),
+                                "azimuth and elevation go with `magnitude`, not `force`".into(),
+                            );
+                        }
+                    }
+                    (None, Some(m)) => {
+                        if !m.is_finite() {
+                            return err(
+                                &at("magnitude"),
+                                format!("expected a finite value, got {m}"),
+                            );
+                        }
+                        for (k, v) in [("azimuth", azimuth), ("elevation", elevation)] {
+                            if let Some(v) = v
+                                && !v.is_finite()
+                            {
+                                return err(&at(k), format!("expected a finite angle, got {v}"));
+                            }
+                        }
+                    }
+                },
                 PerturbationSpec::Torque { torque, .. } => {
                     if !finite3(torque) {
                         return err(&at("torque"), "expected finite numbers".into());
@@ -1029,6 +1110,9 @@ impl Scenario {
             {
                 return err(&["expect", k], format!("expected a value >= 0, got {v}"));
             }
+        }
+        if self.montecarlo.is_some() {
+            super::Sampler::new(self, text, path)?;
         }
         Ok(())
     }
@@ -1254,10 +1338,10 @@ impl Scenario {
                         time: *time,
                         mass: *mass,
                     },
-                    PerturbationSpec::Force { start, end, force } => Perturbation::Force {
+                    PerturbationSpec::Force { start, end, .. } => Perturbation::Force {
                         start: *start,
                         end: *end,
-                        force: Vector3::from(*force),
+                        force: p.force_vector().unwrap_or_default(),
                     },
                     PerturbationSpec::Friction { time, mu } => Perturbation::Friction {
                         time: *time,
