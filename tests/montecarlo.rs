@@ -243,7 +243,7 @@ fn killed_run_resumes_to_the_same_records() {
 #[test]
 fn interrupt_stops_cleanly_and_resume_completes() {
     let d = tmp();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_tactile-grasp"))
+    let child = Command::new(env!("CARGO_BIN_EXE_tactile-grasp"))
         .args(["montecarlo", TINY, "--trials", "40", "--jobs", "2", "--out"])
         .arg(&d)
         .current_dir(env!("CARGO_MANIFEST_DIR"))

@@ -93,9 +93,11 @@ fn mutate(text: &str, rng: &mut StdRng) -> String {
 
 #[test]
 fn random_mutations_never_panic_the_parser_or_validator() {
-    let mut files: Vec<_> = std::fs::read_dir("scenarios")
-        .unwrap()
-        .map(|e| e.unwrap().path())
+    // The scenario library and the Monte Carlo studies (their [montecarlo] tables too).
+    let mut files: Vec<_> = ["scenarios", "scenarios/montecarlo"]
+        .iter()
+        .flat_map(|d| std::fs::read_dir(d).unwrap().map(|e| e.unwrap().path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
         .collect();
     files.sort();
     let mut rng = StdRng::seed_from_u64(5);

@@ -272,7 +272,8 @@ fn run_controller(path: &Path, spec: Scenario, hand: &HandModel) -> ControllerRe
                         .margin_recovered_at
                         .iter()
                         .zip(&starts)
-                        .map(|(r, t)| r.map(|r| r - t))
+                        // To the microsecond: the step times carry float noise.
+                        .map(|(r, t)| r.map(|r| ((r - t) * 1e6).round() / 1e6))
                         .collect(),
                     failed_checks: failed,
                     statuses: o
@@ -972,28 +973,24 @@ pub fn table(s: &Summary) -> String {
             .map(|s| format!("{:.1}", f(s) * 1e3))
             .unwrap_or_else(|| "-".into())
     };
-    let n = |x: &Option<Spread>, f: fn(&Spread) -> f64| {
-        x.as_ref()
-            .map(|s| format!("{:.2}", f(s)))
-            .unwrap_or_else(|| "-".into())
-    };
+
     let mut out = format!(
         "{} trials ({} invalid draws left out), seed {}\n",
         s.trials_done, s.invalid_draws, s.study.seed
     );
     out.push_str(&format!(
-        "{:<10} {:>9} {:>15} {:>16} {:>16} {:>15} {:>6}\n",
+        "{:<10} {:>9} {:>15} {:>16} {:>16} {:>17} {:>6}\n",
         "controller",
         "success",
         "95% CI",
         "slip mm p50/p95",
         "pad mm p50/p95",
-        "margin N p5/p50",
+        "margin back, p50",
         "errors"
     ));
     for c in &s.controllers {
         out.push_str(&format!(
-            "{:<10} {:>9} {:>15} {:>16} {:>16} {:>15} {:>6}\n",
+            "{:<10} {:>9} {:>15} {:>16} {:>16} {:>17} {:>6}\n",
             c.controller,
             format!("{}/{}", c.successes, c.trials),
             format!("[{:.2}, {:.2}]", c.ci95[0], c.ci95[1]),
@@ -1007,11 +1004,10 @@ pub fn table(s: &Summary) -> String {
                 mm(&c.contact_slip, |s| s.median),
                 mm(&c.contact_slip, |s| s.p95)
             ),
-            format!(
-                "{}/{}",
-                n(&c.min_margin, |s| s.p05),
-                n(&c.min_margin, |s| s.median)
-            ),
+            match &c.recovery_time {
+                Some(r) => format!("{}/{} {:.2} s", r.n, c.trials, r.median),
+                None => "-".into(),
+            },
             c.errors
         ));
     }
