@@ -391,7 +391,20 @@ impl World {
             );
             data.set_motor_max_force(axis, act.max_torque as f32);
             data.set_contacts_enabled(false);
-            let parent = bodies[mj.parent_body];
+            // With a fixed palm, every chain hanging off the palm gets its own fixed base
+            // body at the palm's pose and so becomes its own multibody. The chains are then
+            // independent (their joint-space mass matrix is block diagonal anyway), and
+            // Rapier factors four 4×4 systems per substep instead of one dense 16×16 one:
+            // the same dynamics at a fraction of the cost.
+            let parent = if mj.parent_body == 0 && !placement.driven {
+                pw.insert_body(
+                    RigidBodyBuilder::fixed()
+                        .pose(iso_to_glam(&(placement.pose * poses.bodies[0])))
+                        .build(),
+                )
+            } else {
+                bodies[mj.parent_body]
+            };
             let child = bodies[j + 1];
             let h = pw
                 .multibody_joints
@@ -400,10 +413,10 @@ impl World {
             joints.push(h);
             gains.push((act.stiffness, act.damping, act.max_torque));
         }
-        if let Some(h) = joints.first()
-            && let Some((mb, _)) = pw.multibody_joints.get_mut(*h)
-        {
-            mb.set_self_contacts_enabled(false);
+        for h in &joints {
+            if let Some((mb, _)) = pw.multibody_joints.get_mut(*h) {
+                mb.set_self_contacts_enabled(false);
+            }
         }
         // Initial joint coordinates: the bodies were placed at q0; set the reduced
         // coordinates to match so that the first step does not snap them.
@@ -414,11 +427,11 @@ impl World {
                 l.joint.apply_displacement(&disp);
             }
         }
-        if let Some(h) = joints.first()
-            && let Some((mb, _)) = pw.multibody_joints.get_mut(*h)
-        {
-            mb.forward_kinematics(&pw.bodies, true);
-            mb.update_rigid_bodies(&mut pw.bodies, true);
+        for h in &joints {
+            if let Some((mb, _)) = pw.multibody_joints.get_mut(*h) {
+                mb.forward_kinematics(&pw.bodies, true);
+                mb.update_rigid_bodies(&mut pw.bodies, true);
+            }
         }
         let wrist = if placement.driven {
             let w = pw.insert_body(
