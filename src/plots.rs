@@ -143,7 +143,8 @@ pub fn write_plots(
             true,
             o.ticks
                 .iter()
-                .map(|t| (t.time, t.estimates[p].gamma))
+                .enumerate()
+                .map(|(k, t)| (t.time, o.estimates(k)[p].gamma))
                 .collect(),
         ));
     }
@@ -162,7 +163,8 @@ pub fn write_plots(
             false,
             o.ticks
                 .iter()
-                .map(|t| (t.time, t.estimates[p].f_n))
+                .enumerate()
+                .map(|(k, t)| (t.time, o.estimates(k)[p].f_n))
                 .collect::<Vec<_>>(),
         ));
         forces.push((
@@ -171,7 +173,8 @@ pub fn write_plots(
             true,
             o.ticks
                 .iter()
-                .map(|t| (t.time, t.errors[p].true_f_n))
+                .enumerate()
+                .map(|(k, t)| (t.time, o.errors(k)[p].true_f_n))
                 .collect(),
         ));
     }

@@ -50,13 +50,11 @@ pub fn summary(
     o: &TrialOutcome,
     checks: &[Check],
 ) -> serde_json::Value {
-    let pads = o.ticks.first().map_or(0, |t| t.errors.len());
+    let pads = if o.ticks.is_empty() { 0 } else { o.pads };
     let mut est = Vec::new();
     for p in 0..pads {
-        let ticks: Vec<_> = o
-            .ticks
-            .iter()
-            .map(|t| &t.errors[p])
+        let ticks: Vec<_> = (0..o.ticks.len())
+            .map(|k| &o.errors(k)[p])
             .filter(|e| e.true_f_n > 0.0)
             .collect();
         let n = ticks.len().max(1) as f64;
@@ -110,7 +108,7 @@ pub fn summary(
 
 /// The per-tick CSV.
 pub fn timeseries_csv(o: &TrialOutcome) -> String {
-    let pads = o.ticks.first().map_or(0, |t| t.errors.len());
+    let pads = if o.ticks.is_empty() { 0 } else { o.pads };
     let mut s = String::from("time_s,slip_mm,min_true_margin_n,cost,dq_norm_rad,status");
     for p in 0..pads {
         for c in [
@@ -129,7 +127,7 @@ pub fn timeseries_csv(o: &TrialOutcome) -> String {
         }
     }
     s.push('\n');
-    for t in &o.ticks {
+    for (k, t) in o.ticks.iter().enumerate() {
         s.push_str(&format!(
             "{:.4},{:.6},{:.6},{:.6e},{:.6e},{}",
             t.time,
@@ -139,7 +137,7 @@ pub fn timeseries_csv(o: &TrialOutcome) -> String {
             t.dq_norm,
             t.status.name()
         ));
-        for (e, r) in t.estimates.iter().zip(&t.errors) {
+        for (e, r) in o.estimates(k).iter().zip(o.errors(k)) {
             s.push_str(&format!(
                 ",{:.6},{:.6},{:.4},{:.6},{:.6},{:.6},{:.6},{:.6},{},{}",
                 e.f_n,

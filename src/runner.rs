@@ -203,10 +203,6 @@ impl Default for TrialConfig {
 pub struct TickRecord {
     /// Time in the main phase, s.
     pub time: f64,
-    /// Averaged estimates per pad (palm frame).
-    pub estimates: Vec<ContactEstimate>,
-    /// Estimation error per pad.
-    pub errors: Vec<EstimationError>,
     /// Object displacement in the palm frame since t = 0, m.
     pub slip: f64,
     /// Minimum true friction margin over the planned pads in contact, N (NaN-free: 0
@@ -251,6 +247,13 @@ pub struct TrialOutcome {
     pub slip_confusion: SlipConfusion,
     /// Records, one per control tick.
     pub ticks: Vec<TickRecord>,
+    /// The averaged estimates of every pad at every tick, ticks × pads (see
+    /// [`TrialOutcome::estimates`]).
+    pub tick_estimates: Vec<ContactEstimate>,
+    /// The estimation errors of every pad at every tick, ticks × pads.
+    pub tick_errors: Vec<EstimationError>,
+    /// Pads per tick in `tick_estimates` and `tick_errors`.
+    pub pads: usize,
     /// Physics steps of the main phase.
     pub steps: u64,
     /// Wall time of the main phase, s.
@@ -259,6 +262,9 @@ pub struct TrialOutcome {
     pub physics_time: f64,
     /// Wall time spent in the controller, s.
     pub control_time: f64,
+    /// Wall time spent after physics in each step: ground truth, synthesis, sensors,
+    /// estimation, s.
+    pub sense_time: f64,
     /// With `record_taxels`: the pressure readings (Pa) of every pad at every control
     /// tick, ticks × pads × taxels, row-major (pads with fewer taxels padded with NaN).
     pub taxels: Vec<f32>,
@@ -268,163 +274,295 @@ pub struct TrialOutcome {
     pub taxel_grids: Vec<(usize, usize)>,
 }
 
-/// Runs one trial.
+impl TrialOutcome {
+    /// The averaged estimates of every pad at tick `k`.
+    pub fn estimates(&self, k: usize) -> &[ContactEstimate] {
+        &self.tick_estimates[k * self.pads..(k + 1) * self.pads]
+    }
+
+    /// The estimation errors of every pad at tick `k`.
+    pub fn errors(&self, k: usize) -> &[EstimationError] {
+        &self.tick_errors[k * self.pads..(k + 1) * self.pads]
+    }
+}
+
+/// Runs one trial: [`Trial::start`], [`Trial::step`] to the end, [`Trial::finish`].
 pub fn run_trial(
     hand: &HandModel,
     setup: &GraspSetup,
     cfg: &TrialConfig,
     controller: &mut dyn Controller,
 ) -> Result<TrialOutcome, SimError> {
-    let mut tactile =
-        TactileSystem::new(hand, &cfg.sensor, cfg.seed).map_err(|msg| SimError::Config {
-            field: "sensor",
+    let mut trial = Trial::start(hand, setup, cfg, controller)?;
+    while trial.step()? {}
+    Ok(trial.finish())
+}
+
+/// A trial in its main phase, advanced one physics step at a time.
+///
+/// [`Trial::start`] builds the world, closes the hand on the object (open loop), tares the
+/// pads, removes the table, settles and records the plan. Each [`Trial::step`] then runs
+/// the timeline, one physics step, ground truth, taxel synthesis, the sensors and the
+/// estimators, and every `rate_divisor` steps a control tick and its record. Every buffer
+/// of the step is allocated in `start`: after it, the step itself allocates nothing (the
+/// physics engine and the QP solver aside; see `tests/no_alloc.rs`).
+pub struct Trial<'a> {
+    hand: &'a HandModel,
+    cfg: &'a TrialConfig,
+    controller: &'a mut dyn Controller,
+    world: World,
+    obj: usize,
+    tactile: TactileSystem,
+    perception: Perception,
+    truth: GroundTruth,
+    q: Vec<f64>,
+    targets: Vec<f64>,
+    dq: Vec<f64>,
+    plan: GraspPlan,
+    palm0: nalgebra::Isometry3<f64>,
+    obj0: nalgebra::Isometry3<f64>,
+    dt: f64,
+    rate: u64,
+    n_main: u64,
+    i: u64,
+    acc: Vec<Accum>,
+    mean: Vec<ContactEstimate>,
+    errors: Vec<EstimationError>,
+    applied: Vec<bool>,
+    sliding: Vec<f64>,
+    ticks: Vec<TickRecord>,
+    tick_estimates: Vec<ContactEstimate>,
+    tick_errors: Vec<EstimationError>,
+    statuses: BTreeMap<ControlStatus, u64>,
+    confusion: SlipConfusion,
+    max_slip: f64,
+    final_slip: f64,
+    dropped: bool,
+    diverged: bool,
+    taxels: Vec<f32>,
+    max_taxels: usize,
+    perturb_times: Vec<f64>,
+    physics_time: f64,
+    control_time: f64,
+    sense_time: f64,
+    steps: u64,
+    started: Option<Instant>,
+}
+
+impl<'a> Trial<'a> {
+    /// Builds the world and runs the closing phase up to the plan (t = 0 of the main
+    /// phase).
+    pub fn start(
+        hand: &'a HandModel,
+        setup: &GraspSetup,
+        cfg: &'a TrialConfig,
+        controller: &'a mut dyn Controller,
+    ) -> Result<Trial<'a>, SimError> {
+        let mut tactile =
+            TactileSystem::new(hand, &cfg.sensor, cfg.seed).map_err(|msg| SimError::Config {
+                field: "sensor",
+                msg,
+            })?;
+        cfg.estimator.validate().map_err(|msg| SimError::Config {
+            field: "estimator",
             msg,
         })?;
-    cfg.estimator.validate().map_err(|msg| SimError::Config {
-        field: "estimator",
-        msg,
-    })?;
-    let mut perception = Perception::new(hand, &tactile.synth.pads, &cfg.estimator);
-    let mut world_cfg = cfg.world.clone();
-    world_cfg.ground.get_or_insert(Default::default());
-    let mut world = World::new(&world_cfg, hand, &setup.placement)?;
-    let obj = world.add_object(&setup.object)?;
-    for extra in &cfg.extra_objects {
-        world.add_object(extra)?;
-    }
-    let n = hand.num_joints();
-    let mut truth = GroundTruth::default();
-    let mut q = vec![0.0; n];
-    let mut diverged = false;
+        let mut perception = Perception::new(hand, &tactile.synth.pads, &cfg.estimator);
+        let mut world_cfg = cfg.world.clone();
+        world_cfg.ground.get_or_insert(Default::default());
+        let mut world = World::new(&world_cfg, hand, &setup.placement)?;
+        let obj = world.add_object(&setup.object)?;
+        for extra in &cfg.extra_objects {
+            world.add_object(extra)?;
+        }
+        let n = hand.num_joints();
+        let mut truth = GroundTruth::default();
+        let mut q = vec![0.0; n];
+        let mut diverged = false;
 
-    // Closing phase, open loop: ramp, squeeze on the table, tare, remove the table, settle.
-    let dt = world.dt();
-    let steps = |t: f64| (t / dt).round() as u64;
-    let open = setup
-        .placement
-        .q0
-        .clone()
-        .unwrap_or_else(|| hand.poses["open"].clone());
-    let n_close = steps(cfg.closing.close_time).max(1);
-    let total_closing = n_close + steps(cfg.closing.squeeze_time) + steps(cfg.closing.settle_time);
-    let tare_at = n_close + steps(cfg.closing.squeeze_time);
-    // Close-until-contact: per pad, the fraction of the ramp at which it touched.
-    let kin = crate::model::Kinematics::new(hand);
-    let strategy = setup.close_until_contact.as_ref();
-    let pad_joints: Vec<Vec<usize>> = hand
-        .pads
-        .iter()
-        .map(|p| kin.chain(p.body).to_vec())
-        .collect();
-    let mut touched_at: Vec<Option<f64>> = vec![None; hand.pads.len()];
-    let mut targets_now = open.clone();
-    for i in 0..total_closing {
-        if i < n_close {
-            let s = (i + 1) as f64 / n_close as f64;
-            match strategy {
-                None => targets_now = &open * (1.0 - s) + &setup.grasp * s,
-                Some(c) => {
-                    let mut frac = DVector::from_element(n, s);
-                    for &p in &c.pads {
-                        if touched_at[p].is_none() && perception.estimates()[p].in_contact {
-                            touched_at[p] = Some(s);
-                        }
-                        if let Some(sp) = touched_at[p] {
-                            for &j in &pad_joints[p] {
-                                frac[j] = frac[j].min(sp);
+        // Closing phase, open loop: ramp, squeeze on the table, tare, remove the table, settle.
+        let dt = world.dt();
+        let steps = |t: f64| (t / dt).round() as u64;
+        let open = setup
+            .placement
+            .q0
+            .clone()
+            .unwrap_or_else(|| hand.poses["open"].clone());
+        let n_close = steps(cfg.closing.close_time).max(1);
+        let total_closing =
+            n_close + steps(cfg.closing.squeeze_time) + steps(cfg.closing.settle_time);
+        let tare_at = n_close + steps(cfg.closing.squeeze_time);
+        // Close-until-contact: per pad, the fraction of the ramp at which it touched.
+        let kin = crate::model::Kinematics::new(hand);
+        let strategy = setup.close_until_contact.as_ref();
+        let pad_joints: Vec<Vec<usize>> = hand
+            .pads
+            .iter()
+            .map(|p| kin.chain(p.body).to_vec())
+            .collect();
+        let mut touched_at: Vec<Option<f64>> = vec![None; hand.pads.len()];
+        let mut targets_now = open.clone();
+        for i in 0..total_closing {
+            if i < n_close {
+                let s = (i + 1) as f64 / n_close as f64;
+                match strategy {
+                    None => targets_now = &open * (1.0 - s) + &setup.grasp * s,
+                    Some(c) => {
+                        let mut frac = DVector::from_element(n, s);
+                        for &p in &c.pads {
+                            if touched_at[p].is_none() && perception.estimates()[p].in_contact {
+                                touched_at[p] = Some(s);
+                            }
+                            if let Some(sp) = touched_at[p] {
+                                for &j in &pad_joints[p] {
+                                    frac[j] = frac[j].min(sp);
+                                }
                             }
                         }
+                        targets_now = open.zip_zip_map(&c.toward, &frac, |o, t, f| o + f * (t - o));
                     }
-                    targets_now = open.zip_zip_map(&c.toward, &frac, |o, t, f| o + f * (t - o));
                 }
+                world.set_joint_targets(targets_now.as_slice())?;
             }
-            world.set_joint_targets(targets_now.as_slice())?;
+            if i == n_close
+                && let Some(c) = strategy
+            {
+                // Squeeze the pads that touched from where they touched.
+                let pads: Vec<usize> = c
+                    .pads
+                    .iter()
+                    .copied()
+                    .filter(|p| touched_at[*p].is_some())
+                    .collect();
+                let squeezed = crate::grasp::squeeze_targets(hand, &targets_now, &pads, c.squeeze);
+                world.set_joint_targets(squeezed.as_slice())?;
+            }
+            if i == tare_at {
+                perception.tare();
+                world.remove_ground();
+            }
+            if world.step() == StepStatus::Diverged {
+                diverged = true;
+                break;
+            }
+            world.ground_truth_into(&mut truth);
+            tactile.step(&world, &truth);
+            world.read_joint_positions(&mut q);
+            perception.update(&q, tactile.readings());
         }
-        if i == n_close
-            && let Some(c) = strategy
-        {
-            // Squeeze the pads that touched from where they touched.
-            let pads: Vec<usize> = c
-                .pads
-                .iter()
-                .copied()
-                .filter(|p| touched_at[*p].is_some())
-                .collect();
-            let squeezed = crate::grasp::squeeze_targets(hand, &targets_now, &pads, c.squeeze);
-            world.set_joint_targets(squeezed.as_slice())?;
-        }
-        if i == tare_at {
-            perception.tare();
-            world.remove_ground();
-        }
-        if world.step() == StepStatus::Diverged {
-            diverged = true;
-            break;
-        }
-        world.ground_truth_into(&mut truth);
-        tactile.step(&world, &truth);
-        world.read_joint_positions(&mut q);
-        perception.update(&q, tactile.readings());
-    }
-    let plan = GraspPlan::from_estimates(perception.estimates());
-    let palm0 = world.palm_pose();
-    let obj0 = palm0.inverse() * world.object_pose(obj);
-
-    // Main phase.
-    let rate = controller.rate_divisor().max(1) as u64;
-    let n_main = steps(cfg.duration);
-    let mut targets: Vec<f64> = world.joint_targets().to_vec();
-    let pads = hand.pads.len();
-    let mut acc = vec![Accum::default(); pads];
-    let mut ticks = Vec::new();
-    let mut statuses = BTreeMap::new();
-    let mut confusion = SlipConfusion::default();
-    let (mut max_slip, mut final_slip) = (0.0f64, 0.0);
-    let mut dropped = false;
-    let mut sliding = vec![0.0f64; pads];
-    let max_taxels = tactile
-        .synth
-        .pads
-        .iter()
-        .map(|p| p.layout.len())
-        .max()
-        .unwrap_or(0);
-    let mut taxels: Vec<f32> = Vec::new();
-    let perturb_times: Vec<f64> = cfg
-        .perturbations
-        .iter()
-        .map(|p| match p {
-            Perturbation::Payload { time, .. }
-            | Perturbation::Friction { time, .. }
-            | Perturbation::Impulse { time, .. }
-            | Perturbation::SensorFault { time, .. } => *time,
-            Perturbation::Force { start, .. }
-            | Perturbation::Torque { start, .. }
-            | Perturbation::Wrist { start, .. } => *start,
+        let plan = GraspPlan::from_estimates(perception.estimates());
+        let palm0 = world.palm_pose();
+        let obj0 = palm0.inverse() * world.object_pose(obj);
+        let rate = controller.rate_divisor().max(1) as u64;
+        let n_main = steps(cfg.duration);
+        let targets: Vec<f64> = world.joint_targets().to_vec();
+        let pads = hand.pads.len();
+        let max_taxels = tactile
+            .synth
+            .pads
+            .iter()
+            .map(|p| p.layout.len())
+            .max()
+            .unwrap_or(0);
+        let n_ticks = (n_main / rate + 1) as usize;
+        let perturb_times: Vec<f64> = cfg
+            .perturbations
+            .iter()
+            .map(|p| match p {
+                Perturbation::Payload { time, .. }
+                | Perturbation::Friction { time, .. }
+                | Perturbation::Impulse { time, .. }
+                | Perturbation::SensorFault { time, .. } => *time,
+                Perturbation::Force { start, .. }
+                | Perturbation::Torque { start, .. }
+                | Perturbation::Wrist { start, .. } => *start,
+            })
+            .collect();
+        Ok(Trial {
+            hand,
+            cfg,
+            controller,
+            world,
+            obj,
+            tactile,
+            perception,
+            truth,
+            q,
+            dq: vec![0.0; n],
+            targets,
+            plan,
+            palm0,
+            obj0,
+            dt,
+            rate,
+            n_main,
+            i: 0,
+            acc: vec![Accum::default(); pads],
+            mean: vec![ContactEstimate::default(); pads],
+            errors: vec![EstimationError::default(); pads],
+            applied: vec![false; cfg.perturbations.len()],
+            sliding: vec![0.0; pads],
+            ticks: Vec::with_capacity(n_ticks),
+            tick_estimates: Vec::with_capacity(n_ticks * pads),
+            tick_errors: Vec::with_capacity(n_ticks * pads),
+            statuses: BTreeMap::new(),
+            confusion: SlipConfusion::default(),
+            max_slip: 0.0,
+            final_slip: 0.0,
+            dropped: false,
+            diverged,
+            taxels: if cfg.record_taxels {
+                Vec::with_capacity(n_ticks * pads * max_taxels)
+            } else {
+                Vec::new()
+            },
+            max_taxels,
+            perturb_times,
+            physics_time: 0.0,
+            control_time: 0.0,
+            sense_time: 0.0,
+            steps: 0,
+            started: None,
         })
-        .collect();
-    let mut applied = vec![false; cfg.perturbations.len()];
-    let (mut physics_time, mut control_time) = (0.0, 0.0);
-    let start = Instant::now();
-    let mut step_count = 0;
-    for i in 0..n_main {
-        if diverged {
-            break;
+    }
+
+    /// Whether the trial is over (its duration reached, the object dropped, or the physics
+    /// diverged).
+    pub fn is_over(&self) -> bool {
+        self.diverged || self.dropped || self.i >= self.n_main
+    }
+
+    /// The plan recorded at the end of the closing phase.
+    pub fn plan(&self) -> &GraspPlan {
+        &self.plan
+    }
+
+    /// One physics step of the main phase (and a control tick when it is due). Returns
+    /// whether there are more steps to run.
+    pub fn step(&mut self) -> Result<bool, SimError> {
+        if self.is_over() {
+            return Ok(false);
         }
+        self.started.get_or_insert_with(Instant::now);
+        let (dt, i) = (self.dt, self.i);
         let t = i as f64 * dt;
+        self.i += 1;
+        let world = &mut self.world;
+        let obj = self.obj;
         // Timeline.
         let mut force = Vector3::zeros();
         let mut torque = Vector3::zeros();
-        let mut palm_target = palm0;
-        for (k, p) in cfg.perturbations.iter().enumerate() {
+        let mut palm_target = self.palm0;
+        for (k, p) in self.cfg.perturbations.iter().enumerate() {
+            let applied = &mut self.applied[k];
             match p {
-                Perturbation::Payload { time, mass } if !applied[k] && t >= *time => {
+                Perturbation::Payload { time, mass } if !*applied && t >= *time => {
                     world.add_object_mass(obj, *mass)?;
-                    applied[k] = true;
+                    *applied = true;
                 }
-                Perturbation::Friction { time, mu } if !applied[k] && t >= *time => {
+                Perturbation::Friction { time, mu } if !*applied && t >= *time => {
                     world.set_object_friction(obj, *mu)?;
-                    applied[k] = true;
+                    *applied = true;
                 }
                 Perturbation::Force {
                     start,
@@ -436,9 +574,9 @@ pub fn run_trial(
                     end,
                     torque: m,
                 } if t >= *start && t < *end => torque += m,
-                Perturbation::Impulse { time, impulse } if !applied[k] && t >= *time => {
+                Perturbation::Impulse { time, impulse } if !*applied && t >= *time => {
                     force += impulse / dt;
-                    applied[k] = true;
+                    *applied = true;
                 }
                 Perturbation::Wrist { start, end, motion } if t >= *start => {
                     let s = (t - start) / (end - start).max(dt);
@@ -454,13 +592,14 @@ pub fn run_trial(
                     dead_fraction,
                     noise_std,
                     latency,
-                } if !applied[k] && t >= *time => {
-                    let hit: Vec<usize> = match pad {
-                        Some(p) => vec![*p],
-                        None => (0..hand.pads.len()).collect(),
+                } if !*applied && t >= *time => {
+                    let npads = self.hand.pads.len();
+                    let hit = match pad {
+                        Some(p) => *p..(*p + 1).min(npads),
+                        None => 0..npads,
                     };
-                    for p in hit.into_iter().filter(|p| *p < hand.pads.len()) {
-                        let s = tactile.sensor_mut(p);
+                    for p in hit {
+                        let s = self.tactile.sensor_mut(p);
                         let n = s.len();
                         // Deterministic choice, spread over the grid.
                         let count = (dead_fraction.clamp(0.0, 1.0) * n as f64).round() as usize;
@@ -473,7 +612,7 @@ pub fn run_trial(
                             s.set_latency(*l);
                         }
                     }
-                    applied[k] = true;
+                    *applied = true;
                 }
                 _ => {}
             }
@@ -484,124 +623,139 @@ pub fn run_trial(
         }
         let t0 = Instant::now();
         let status = world.step();
-        physics_time += t0.elapsed().as_secs_f64();
-        step_count += 1;
+        let t1 = Instant::now();
+        self.physics_time += (t1 - t0).as_secs_f64();
+        self.steps += 1;
         if status == StepStatus::Diverged {
-            diverged = true;
-            break;
+            self.diverged = true;
+            return Ok(false);
         }
-        world.ground_truth_into(&mut truth);
-        for (s, pc) in sliding.iter_mut().zip(&truth.pads) {
+        world.ground_truth_into(&mut self.truth);
+        for (s, pc) in self.sliding.iter_mut().zip(&self.truth.pads) {
             if pc.in_contact && pc.contact.normal_force > 0.0 {
                 *s += pc.contact.slip_velocity.norm() * dt;
             }
         }
-        tactile.step(&world, &truth);
-        world.read_joint_positions(&mut q);
-        let est = perception.update(&q, tactile.readings());
-        for (a, e) in acc.iter_mut().zip(est) {
+        self.tactile.step(world, &self.truth);
+        world.read_joint_positions(&mut self.q);
+        let est = self.perception.update(&self.q, self.tactile.readings());
+        for (a, e) in self.acc.iter_mut().zip(est) {
             a.add(e);
         }
         let palm = world.palm_pose();
         let rel = palm.inverse() * world.object_pose(obj);
-        let slip = (rel.translation.vector - obj0.translation.vector).norm();
-        max_slip = max_slip.max(slip);
-        final_slip = slip;
-        if slip > cfg.drop_distance {
-            dropped = true;
-            break;
+        let slip = (rel.translation.vector - self.obj0.translation.vector).norm();
+        self.max_slip = self.max_slip.max(slip);
+        self.final_slip = slip;
+        self.sense_time += t1.elapsed().as_secs_f64();
+        if slip > self.cfg.drop_distance {
+            self.dropped = true;
+            return Ok(false);
         }
-        if (i + 1) % rate != 0 {
-            continue;
+        if (i + 1) % self.rate != 0 {
+            return Ok(!self.is_over());
         }
         // Control tick on the period's mean estimates.
-        let mean: Vec<ContactEstimate> = acc.iter_mut().map(|a| a.take(cfg.estimator.mu)).collect();
+        let mu = self.cfg.estimator.mu;
+        for (m, a) in self.mean.iter_mut().zip(self.acc.iter_mut()) {
+            *m = a.take(mu);
+        }
         let input = ControlInput {
             time: t + dt,
-            q: &q,
-            targets: &targets,
-            contacts: &mean,
-            plan: &plan,
+            q: &self.q,
+            targets: &self.targets,
+            contacts: &self.mean,
+            plan: &self.plan,
         };
         let tc = Instant::now();
-        let out = controller.control(&input);
+        let out = self.controller.control(&input);
         let us = tc.elapsed().as_secs_f64();
-        control_time += us;
-        *statuses.entry(out.status).or_insert(0) += 1;
-        let dq = if out.delta.iter().all(|v| v.is_finite()) && out.delta.len() == n {
-            out.delta
-        } else {
-            DVector::zeros(n)
-        };
+        self.control_time += us;
+        *self.statuses.entry(out.status).or_insert(0) += 1;
+        let n = self.dq.len();
+        let finite = out.delta.len() == n && out.delta.iter().all(|v| v.is_finite());
         for j in 0..n {
-            targets[j] += dq[j];
+            self.dq[j] = if finite { out.delta[j] } else { 0.0 };
+            self.targets[j] += self.dq[j];
         }
-        world.set_joint_targets(&targets)?;
-        targets.copy_from_slice(world.joint_targets());
-        let errors: Vec<EstimationError> = (0..pads)
-            .map(|p| EstimationError::of(&mean[p], &truth.pads[p], &palm))
-            .collect();
-        for e in &errors {
-            confusion.add(e);
+        let world = &mut self.world;
+        world.set_joint_targets(&self.targets)?;
+        self.targets.copy_from_slice(world.joint_targets());
+        let mut min_true_margin = f64::INFINITY;
+        for p in 0..self.mean.len() {
+            let e = EstimationError::of(&self.mean[p], &self.truth.pads[p], &palm);
+            self.confusion.add(&e);
+            if self.plan.c_des[p].is_some() && self.truth.pads[p].in_contact {
+                min_true_margin = min_true_margin.min(e.true_gamma);
+            }
+            self.errors[p] = e;
         }
-        let margins: Vec<f64> = (0..pads)
-            .filter(|p| plan.c_des[*p].is_some() && truth.pads[*p].in_contact)
-            .map(|p| errors[p].true_gamma)
-            .collect();
-        let min_true_margin = margins.iter().copied().fold(f64::INFINITY, f64::min);
         let min_true_margin = if min_true_margin.is_finite() {
             min_true_margin
         } else {
             0.0
         };
-        if cfg.record_taxels {
-            for r in tactile.readings() {
+        if self.cfg.record_taxels {
+            for r in self.tactile.readings() {
                 let p = r.pressure();
-                taxels.extend(p.iter().map(|v| *v as f32));
-                taxels.extend(std::iter::repeat_n(f32::NAN, max_taxels - p.len()));
+                self.taxels.extend(p.iter().map(|v| *v as f32));
+                self.taxels
+                    .extend(std::iter::repeat_n(f32::NAN, self.max_taxels - p.len()));
             }
         }
-        ticks.push(TickRecord {
+        self.tick_estimates.extend_from_slice(&self.mean);
+        self.tick_errors.extend_from_slice(&self.errors);
+        self.ticks.push(TickRecord {
             time: t + dt,
-            estimates: mean,
-            errors,
             slip,
             min_true_margin,
             cost: out.cost,
-            dq_norm: dq.norm(),
+            dq_norm: self.dq.iter().map(|v| v * v).sum::<f64>().sqrt(),
             status: out.status,
             control_us: us * 1e6,
         });
+        Ok(!self.is_over())
     }
-    let recovered = perturb_times
-        .iter()
-        .map(|&tp| recovery_time(&ticks, tp))
-        .collect();
-    Ok(TrialOutcome {
-        controller: controller.name().to_string(),
-        held: !dropped && !diverged,
-        dropped,
-        diverged,
-        max_slip,
-        contact_slip: sliding.iter().copied().fold(0.0, f64::max),
-        final_slip,
-        margin_recovered_at: recovered,
-        statuses,
-        slip_confusion: confusion,
-        ticks,
-        steps: step_count,
-        wall_time: start.elapsed().as_secs_f64(),
-        physics_time,
-        control_time,
-        taxels,
-        taxel_shape: (pads, max_taxels),
-        taxel_grids: tactile
-            .synth
-            .pads
+
+    /// Scores the trial.
+    pub fn finish(self) -> TrialOutcome {
+        let recovered = self
+            .perturb_times
             .iter()
-            .map(|p| (p.layout.rows, p.layout.cols))
-            .collect(),
-    })
+            .map(|&tp| recovery_time(&self.ticks, tp))
+            .collect();
+        let pads = self.hand.pads.len();
+        TrialOutcome {
+            controller: self.controller.name().to_string(),
+            held: !self.dropped && !self.diverged,
+            dropped: self.dropped,
+            diverged: self.diverged,
+            max_slip: self.max_slip,
+            contact_slip: self.sliding.iter().copied().fold(0.0, f64::max),
+            final_slip: self.final_slip,
+            margin_recovered_at: recovered,
+            statuses: self.statuses,
+            slip_confusion: self.confusion,
+            ticks: self.ticks,
+            tick_estimates: self.tick_estimates,
+            tick_errors: self.tick_errors,
+            pads,
+            steps: self.steps,
+            wall_time: self.started.map_or(0.0, |s| s.elapsed().as_secs_f64()),
+            physics_time: self.physics_time,
+            sense_time: self.sense_time,
+            control_time: self.control_time,
+            taxels: self.taxels,
+            taxel_shape: (pads, self.max_taxels),
+            taxel_grids: self
+                .tactile
+                .synth
+                .pads
+                .iter()
+                .map(|p| (p.layout.rows, p.layout.cols))
+                .collect(),
+        }
+    }
 }
 
 /// The earliest tick time ≥ `tp` from which the minimum true margin stays > 0 for
