@@ -71,19 +71,20 @@ fn qp_tick(c: &mut Criterion) {
         contacts: &est,
         plan: &plan,
     };
-    let out = qp.control(&input);
+    let mut delta = vec![0.0; n];
+    let out = qp.control(&input, &mut delta);
     assert!(
         matches!(out.status, tactile_grasp::refine::ControlStatus::Solved),
         "{:?}",
         out.status
     );
     c.bench_function("qp_control_tick/four_finger_16dof", |b| {
-        b.iter(|| black_box(qp.control(&input).cost))
+        b.iter(|| black_box(qp.control(&input, &mut delta).cost))
     });
     let mut times: Vec<f64> = (0..2000)
         .map(|_| {
             let t = Instant::now();
-            black_box(qp.control(&input));
+            black_box(qp.control(&input, &mut delta));
             t.elapsed().as_secs_f64() * 1e6
         })
         .collect();
@@ -99,7 +100,7 @@ fn qp_tick(c: &mut Criterion) {
     };
     let mut free = QpController::new(&hand, &pitches, &cfg);
     c.bench_function("qp_control_tick/four_finger_16dof_no_balance", |b| {
-        b.iter(|| black_box(free.control(&input).cost))
+        b.iter(|| black_box(free.control(&input, &mut delta).cost))
     });
 }
 

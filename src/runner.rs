@@ -668,14 +668,15 @@ impl<'a> Trial<'a> {
             plan: &self.plan,
         };
         let tc = Instant::now();
-        let out = self.controller.control(&input);
+        let out = self.controller.control(&input, &mut self.dq);
         let us = tc.elapsed().as_secs_f64();
         self.control_time += us;
         *self.statuses.entry(out.status).or_insert(0) += 1;
-        let n = self.dq.len();
-        let finite = out.delta.len() == n && out.delta.iter().all(|v| v.is_finite());
-        for j in 0..n {
-            self.dq[j] = if finite { out.delta[j] } else { 0.0 };
+        // The controller promises finite values; do not trust it with the hand.
+        if !self.dq.iter().all(|v| v.is_finite()) {
+            self.dq.fill(0.0);
+        }
+        for j in 0..self.dq.len() {
             self.targets[j] += self.dq[j];
         }
         let world = &mut self.world;

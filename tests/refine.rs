@@ -137,7 +137,7 @@ fn qp_solutions_satisfy_kkt_on_random_well_posed_problems() {
             slack_quadratic: 1e4,
             slack_linear: 1e3,
         };
-        let sol = qp.solve(&data);
+        let sol = qp.solve(&data).clone();
         assert!(sol.status.is_usable(), "{:?}", sol.status);
         let (p, q) = qp.dense_objective();
         let (a, b) = qp.dense_constraints();
@@ -238,22 +238,23 @@ fn non_finite_inputs_and_singular_jacobians_give_a_counted_fallback_and_a_finite
     let pitches = vec![0.00175; 4];
     let cfg = ControllerConfig::default();
     let (est, plan, q) = contacts(&hand);
+    let mut delta = vec![f64::NAN; q.len()];
     for name in CONTROLLER_NAMES {
         let mut c = by_name(name, &hand, &pitches, &cfg).unwrap();
         // NaN in the joint angles.
         let mut bad_q = q.clone();
         bad_q[3] = f64::NAN;
-        let out = c.control(&ControlInput {
-            time: 0.0,
-            q: &bad_q,
-            targets: &q,
-            contacts: &est,
-            plan: &plan,
-        });
-        assert!(
-            out.delta.iter().all(|v| v.is_finite()) && out.delta.norm() == 0.0,
-            "{name}"
+        let out = c.control(
+            &ControlInput {
+                time: 0.0,
+                q: &bad_q,
+                targets: &q,
+                contacts: &est,
+                plan: &plan,
+            },
+            &mut delta,
         );
+        assert!(delta.iter().all(|v| *v == 0.0), "{name}");
         if name != "open-loop" {
             assert_eq!(
                 out.status,
@@ -265,25 +266,31 @@ fn non_finite_inputs_and_singular_jacobians_give_a_counted_fallback_and_a_finite
         let mut bad = est.clone();
         bad[1].f_t = Vector3::new(f64::NAN, 0.0, 0.0);
         bad[1].h = f64::NAN;
-        let out = c.control(&ControlInput {
-            time: 0.0,
-            q: &q,
-            targets: &q,
-            contacts: &bad,
-            plan: &plan,
-        });
-        assert!(out.delta.iter().all(|v| v.is_finite()), "{name}");
+        c.control(
+            &ControlInput {
+                time: 0.0,
+                q: &q,
+                targets: &q,
+                contacts: &bad,
+                plan: &plan,
+            },
+            &mut delta,
+        );
+        assert!(delta.iter().all(|v| v.is_finite()), "{name}");
     }
     // A singular configuration: the open hand's fingers are straight, so their Jacobians
     // lose rank; the QP still solves (λ > 0) and the step is finite.
     let mut qp = QpController::new(&hand, &pitches, &cfg);
-    let out = qp.control(&ControlInput {
-        time: 0.0,
-        q: &q,
-        targets: &q,
-        contacts: &est,
-        plan: &plan,
-    });
+    let out = qp.control(
+        &ControlInput {
+            time: 0.0,
+            q: &q,
+            targets: &q,
+            contacts: &est,
+            plan: &plan,
+        },
+        &mut delta,
+    );
     assert!(
         matches!(
             out.status,
@@ -292,12 +299,13 @@ fn non_finite_inputs_and_singular_jacobians_give_a_counted_fallback_and_a_finite
         "{:?}",
         out.status
     );
-    assert!(out.delta.iter().all(|v| v.is_finite()) && out.delta.norm() > 0.0);
+    let delta = nalgebra::DVector::from_column_slice(&delta);
+    assert!(delta.iter().all(|v| v.is_finite()) && delta.norm() > 0.0);
     // The slip rows ask for a lower h: the step pushes pads into the object.
     let data = qp.last_data();
     for (p, row) in data.slip_rows.iter().enumerate() {
         let (gh, _) = row.as_ref().unwrap();
-        assert!(gh.dot(&out.delta) < 0.0, "pad {p}: h must decrease");
+        assert!(gh.dot(&delta) < 0.0, "pad {p}: h must decrease");
     }
 }
 

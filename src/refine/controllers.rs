@@ -192,6 +192,9 @@ struct Robot {
     upper: DVector<f64>,
     stiffness: Vec<f64>,
     model: LocalModel,
+    /// Δq bounds of the tick (see [`Robot::bounds`]).
+    lo: DVector<f64>,
+    hi: DVector<f64>,
 }
 
 impl Robot {
@@ -209,6 +212,8 @@ impl Robot {
             lower: hand.lower_limits(),
             upper: hand.upper_limits(),
             stiffness: hand.actuators.iter().map(|a| a.stiffness).collect(),
+            lo: DVector::zeros(hand.num_joints()),
+            hi: DVector::zeros(hand.num_joints()),
         }
     }
 
@@ -238,11 +243,11 @@ impl Robot {
         input: &ControlInput,
         cfg: &ControllerConfig,
         last_dq: &mut f64,
+        delta: &mut [f64],
     ) -> Result<f64, ControlOutput> {
-        let n = input.q.len();
         if !self.linearise(input, cfg) {
             return Err(hold(
-                n,
+                delta,
                 ControlStatus::Fallback(QpStatus::NonFiniteInput),
                 0.0,
             ));
@@ -250,26 +255,41 @@ impl Robot {
         let cost = self.model.cost;
         if !decision.decide(&self.model, input, cfg, &self.pitches, *last_dq) {
             *last_dq = 0.0;
-            return Err(hold(n, ControlStatus::Hold, cost));
+            return Err(hold(delta, ControlStatus::Hold, cost));
         }
         Ok(cost)
     }
 
-    /// Δq bounds: joint limits on targets + Δq, intersected with the trust region.
-    fn bounds(&self, targets: &[f64], tr: f64) -> (DVector<f64>, DVector<f64>) {
-        let n = targets.len();
-        let lo = DVector::from_fn(n, |j, _| (self.lower[j] - targets[j]).max(-tr).min(0.0));
-        let hi = DVector::from_fn(n, |j, _| (self.upper[j] - targets[j]).min(tr).max(0.0));
-        (lo, hi)
+    /// Δq bounds into `self.lo`, `self.hi`: joint limits on targets + Δq, intersected with
+    /// the trust region.
+    fn bounds(&mut self, targets: &[f64], tr: f64) {
+        for j in 0..targets.len() {
+            self.lo[j] = (self.lower[j] - targets[j]).max(-tr).min(0.0);
+            self.hi[j] = (self.upper[j] - targets[j]).min(tr).max(0.0);
+        }
     }
 }
 
-fn hold(n: usize, status: ControlStatus, cost: f64) -> ControlOutput {
+/// Zero change: hold the targets.
+fn hold(delta: &mut [f64], status: ControlStatus, cost: f64) -> ControlOutput {
+    delta.fill(0.0);
     ControlOutput {
-        delta: DVector::zeros(n),
         status,
         cost: if cost.is_finite() { cost } else { 0.0 },
     }
+}
+
+/// Writes `dq` into `delta` if every entry is finite (else holds).
+fn emit(delta: &mut [f64], dq: &DVector<f64>, status: ControlStatus, cost: f64) -> ControlOutput {
+    if dq.len() != delta.len() || !dq.iter().all(|v| v.is_finite()) {
+        return hold(
+            delta,
+            ControlStatus::Fallback(QpStatus::NonFiniteInput),
+            cost,
+        );
+    }
+    delta.copy_from_slice(dq.as_slice());
+    ControlOutput { status, cost }
 }
 
 /// `open-loop`: holds the planned targets.
@@ -296,8 +316,9 @@ impl Controller for OpenLoop {
     fn rate_divisor(&self) -> usize {
         self.rate
     }
-    fn control(&mut self, _input: &ControlInput) -> ControlOutput {
-        hold(self.n, ControlStatus::Hold, 0.0)
+    fn control(&mut self, _input: &ControlInput, delta: &mut [f64]) -> ControlOutput {
+        debug_assert_eq!(delta.len(), self.n);
+        hold(delta, ControlStatus::Hold, 0.0)
     }
     fn reset(&mut self) {}
 }
@@ -309,6 +330,7 @@ impl Controller for OpenLoop {
 pub struct GripController {
     cfg: ControllerConfig,
     robot: Robot,
+    dq: DVector<f64>,
 }
 
 impl GripController {
@@ -317,6 +339,7 @@ impl GripController {
         GripController {
             cfg: cfg.clone(),
             robot: Robot::new(hand, pitches),
+            dq: DVector::zeros(hand.num_joints()),
         }
     }
 }
@@ -328,37 +351,39 @@ impl Controller for GripController {
     fn rate_divisor(&self) -> usize {
         self.cfg.rate_divisor
     }
-    fn control(&mut self, input: &ControlInput) -> ControlOutput {
-        let n = input.q.len();
+    fn control(&mut self, input: &ControlInput, delta: &mut [f64]) -> ControlOutput {
         if !self.robot.linearise(input, &self.cfg) {
-            return hold(n, ControlStatus::Fallback(QpStatus::NonFiniteInput), 0.0);
+            return hold(
+                delta,
+                ControlStatus::Fallback(QpStatus::NonFiniteInput),
+                0.0,
+            );
         }
         let m = &self.robot.model;
         let slipping = (0..m.active.len()).any(|p| m.active[p] && m.h[p] > -self.cfg.trigger);
         if !slipping {
-            return hold(n, ControlStatus::Hold, m.cost);
+            return hold(delta, ControlStatus::Hold, m.cost);
         }
-        let mut dq = DVector::zeros(n);
+        let cost = m.cost;
+        self.dq.fill(0.0);
         for p in 0..m.active.len() {
             if !m.active[p] {
                 continue;
             }
             let jc = &m.jc[p];
-            let a = jc * jc.transpose() + nalgebra::Matrix3::identity() * 1e-4;
+            // J_c J_cᵀ entry by entry (no temporary transpose).
+            let a = nalgebra::Matrix3::from_fn(|r, c| jc.row(r).dot(&jc.row(c)))
+                + nalgebra::Matrix3::identity() * 1e-4;
             if let Some(inv) = a.try_inverse() {
-                dq += jc.transpose() * (inv * (input.contacts[p].normal * self.cfg.grip_step));
+                let v = inv * (input.contacts[p].normal * self.cfg.grip_step);
+                self.dq.gemv_tr(1.0, jc, &v, 1.0);
             }
         }
-        let (lo, hi) = self.robot.bounds(input.targets, self.cfg.trust_region);
-        let dq = dq.zip_zip_map(&lo, &hi, |v, l, h| v.clamp(l, h));
-        if !dq.iter().all(|v| v.is_finite()) {
-            return hold(n, ControlStatus::Fallback(QpStatus::NonFiniteInput), m.cost);
+        self.robot.bounds(input.targets, self.cfg.trust_region);
+        for j in 0..self.dq.len() {
+            self.dq[j] = self.dq[j].clamp(self.robot.lo[j], self.robot.hi[j]);
         }
-        ControlOutput {
-            delta: dq,
-            status: ControlStatus::Step,
-            cost: m.cost,
-        }
+        emit(delta, &self.dq, ControlStatus::Step, cost)
     }
     fn reset(&mut self) {}
 }
@@ -382,6 +407,7 @@ pub struct GradientController {
     decision: Decision,
     h: DMatrix<f64>,
     g: DVector<f64>,
+    dq: DVector<f64>,
     last_dq: f64,
 }
 
@@ -395,6 +421,7 @@ impl GradientController {
             decision: Decision::default(),
             h: DMatrix::zeros(n, n),
             g: DVector::zeros(n),
+            dq: DVector::zeros(n),
             last_dq: 0.0,
         }
     }
@@ -412,12 +439,14 @@ impl Controller for GradientController {
     fn rate_divisor(&self) -> usize {
         self.cfg.rate_divisor
     }
-    fn control(&mut self, input: &ControlInput) -> ControlOutput {
-        let n = input.q.len();
-        let cost = match self
-            .robot
-            .prepare(&mut self.decision, input, &self.cfg, &mut self.last_dq)
-        {
+    fn control(&mut self, input: &ControlInput, delta: &mut [f64]) -> ControlOutput {
+        let cost = match self.robot.prepare(
+            &mut self.decision,
+            input,
+            &self.cfg,
+            &mut self.last_dq,
+            delta,
+        ) {
             Ok(c) => c,
             Err(out) => return out,
         };
@@ -430,21 +459,22 @@ impl Controller for GradientController {
         let m = &self.robot.model;
         for p in 0..m.active.len() {
             if m.active[p] && m.h[p] > -self.cfg.slip_margin && m.h[p] <= 0.0 {
-                self.g +=
-                    &m.grad_h[p] * (2.0 * self.cfg.cost.w_slip * (m.h[p] + self.cfg.slip_margin));
+                let w = 2.0 * self.cfg.cost.w_slip * (m.h[p] + self.cfg.slip_margin);
+                self.g.axpy(w, &m.grad_h[p], 1.0);
             }
         }
-        let (lo, hi) = self.robot.bounds(input.targets, self.cfg.trust_region);
-        let dq = projected_gradient_step(&self.g, self.cfg.step_size, &lo, &hi);
-        if !dq.iter().all(|v| v.is_finite()) {
-            return hold(n, ControlStatus::Fallback(QpStatus::NonFiniteInput), cost);
+        self.robot.bounds(input.targets, self.cfg.trust_region);
+        let alpha = self.cfg.step_size;
+        for j in 0..self.dq.len() {
+            self.dq[j] = (-self.g[j] * alpha).clamp(self.robot.lo[j], self.robot.hi[j]);
         }
-        self.last_dq = dq.norm();
-        ControlOutput {
-            delta: dq,
-            status: ControlStatus::Step,
-            cost,
-        }
+        let out = emit(delta, &self.dq, ControlStatus::Step, cost);
+        self.last_dq = if out.status == ControlStatus::Step {
+            self.dq.norm()
+        } else {
+            0.0
+        };
+        out
     }
     fn reset(&mut self) {
         self.decision = Decision::default();
@@ -467,6 +497,8 @@ pub struct QpController {
     k_online: Vec<Option<f64>>,
     /// Last tick's commanded normal push per pad (m) and normal force (N).
     last_push: Vec<Option<(f64, f64)>>,
+    /// Slip rows of pads that went inactive, kept for reuse.
+    spare_rows: Vec<Option<(DVector<f64>, f64)>>,
     /// Solves per status.
     pub statuses: std::collections::BTreeMap<QpStatus, u64>,
 }
@@ -497,6 +529,7 @@ impl QpController {
             last_dq: 0.0,
             k_online: vec![None; m],
             last_push: vec![None; m],
+            spare_rows: vec![None; m],
             statuses: Default::default(),
         }
     }
@@ -524,12 +557,14 @@ impl Controller for QpController {
     fn rate_divisor(&self) -> usize {
         self.cfg.rate_divisor
     }
-    fn control(&mut self, input: &ControlInput) -> ControlOutput {
-        let n = input.q.len();
-        let cost = match self
-            .robot
-            .prepare(&mut self.decision, input, &self.cfg, &mut self.last_dq)
-        {
+    fn control(&mut self, input: &ControlInput, delta: &mut [f64]) -> ControlOutput {
+        let cost = match self.robot.prepare(
+            &mut self.decision,
+            input,
+            &self.cfg,
+            &mut self.last_dq,
+            delta,
+        ) {
             Ok(c) => c,
             Err(out) => {
                 if let ControlStatus::Fallback(s) = out.status {
@@ -543,21 +578,42 @@ impl Controller for QpController {
         }
         let m = &self.robot.model;
         m.hessian_gradient(&self.cfg.cost, &mut self.data.h, &mut self.data.g);
-        let (lo, hi) = self.robot.bounds(input.targets, self.cfg.trust_region);
-        self.data.lower = lo;
-        self.data.upper = hi;
+        self.robot.bounds(input.targets, self.cfg.trust_region);
+        self.data.lower.copy_from(&self.robot.lo);
+        self.data.upper.copy_from(&self.robot.hi);
+        let m = &self.robot.model;
         for p in 0..m.active.len() {
             // Ask for the margin, but for at most `max_dh` of it per tick: the linear force
             // model overestimates what a push does to a free object (series compliance).
             let rhs = (-self.cfg.slip_margin - m.h[p]).max(-self.cfg.max_dh);
-            self.data.slip_rows[p] = m.active[p].then(|| (m.grad_h[p].clone(), rhs));
+            let slot = &mut self.data.slip_rows[p];
+            if m.active[p] {
+                // A row's vector is made the first time its pad is active, then reused.
+                let mut row = slot
+                    .take()
+                    .or_else(|| self.spare_rows[p].take())
+                    .unwrap_or_else(|| (m.grad_h[p].clone(), rhs));
+                row.0.copy_from(&m.grad_h[p]);
+                row.1 = rhs;
+                *slot = Some(row);
+            } else if let Some(row) = slot.take() {
+                self.spare_rows[p] = Some(row);
+            }
         }
-        self.data.balance = if self.cfg.balance {
+        if self.cfg.balance {
             m.balance(input.contacts, &mut self.balance);
-            Some((self.balance.clone(), self.cfg.balance_tolerance))
+            match self.data.balance.as_mut() {
+                Some((b, e)) => {
+                    b.copy_from(&self.balance);
+                    *e = self.cfg.balance_tolerance;
+                }
+                None => {
+                    self.data.balance = Some((self.balance.clone(), self.cfg.balance_tolerance))
+                }
+            }
         } else {
-            None
-        };
+            self.data.balance = None;
+        }
         let sol = self.qp.solve(&self.data);
         *self.statuses.entry(sol.status).or_default() += 1;
         let status = match sol.status {
@@ -565,7 +621,7 @@ impl Controller for QpController {
             QpStatus::AlmostSolved => ControlStatus::AlmostSolved,
             other => {
                 self.last_dq = 0.0;
-                return hold(n, ControlStatus::Fallback(other), cost);
+                return hold(delta, ControlStatus::Fallback(other), cost);
             }
         };
         self.last_dq = sol.dq.norm();
@@ -576,11 +632,7 @@ impl Controller for QpController {
                 (u, input.contacts[p].f_n)
             });
         }
-        ControlOutput {
-            delta: sol.dq,
-            status,
-            cost,
-        }
+        emit(delta, &sol.dq, status, cost)
     }
     fn reset(&mut self) {
         self.decision = Decision::default();

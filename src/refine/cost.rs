@@ -145,7 +145,9 @@ impl LocalModel {
             self.inv_pitch2[p] = 1.0 / pitches[p].max(1e-4).powi(2);
             self.h[p] = e.h;
             let ft = e.f_t.norm();
-            let jtn = self.jc[p].transpose() * e.normal;
+            // J_cᵀ n, in place in ∇h (scaled below).
+            let jtn = &mut self.grad_h[p];
+            jtn.gemv_tr(1.0, &self.jc[p], &e.normal, 0.0);
             let k = cfg.grip_stiffness.unwrap_or_else(|| {
                 let compliance: f64 = jtn
                     .iter()
@@ -161,7 +163,7 @@ impl LocalModel {
             self.stiffness[p] = k;
             // dh/dF_n · k · J_cᵀ n
             let dh_dfn = -ft / (cfg.mu * e.f_n * e.f_n);
-            self.grad_h[p] = jtn * (dh_dfn * k);
+            *jtn *= dh_dfn * k;
             cost += cfg.w_slip * e.h.max(0.0).powi(2)
                 + cfg.w_pos * self.r_pos[p].norm_squared() * self.inv_pitch2[p]
                 + cfg.w_align * self.r_align[p].norm_squared();
@@ -176,7 +178,7 @@ impl LocalModel {
         for p in 0..self.active.len() {
             if self.active[p] {
                 let n = est[p].normal;
-                *b += n * (n.transpose() * &self.jc[p]) * self.stiffness[p];
+                b.gemm(self.stiffness[p], &(n * n.transpose()), &self.jc[p], 1.0);
             }
         }
     }
@@ -192,13 +194,15 @@ impl LocalModel {
             let wp = cfg.w_pos * self.inv_pitch2[p];
             let jc = &self.jc[p];
             let jn = &self.jn[p];
-            *h += (jc.transpose() * jc) * (2.0 * wp) + (jn.transpose() * jn) * (2.0 * cfg.w_align);
-            *g += jc.transpose() * self.r_pos[p] * (2.0 * wp)
-                + jn.transpose() * self.r_align[p] * (2.0 * cfg.w_align);
+            // In place (BLAS-style), so a tick allocates nothing.
+            h.gemm_tr(2.0 * wp, jc, jc, 1.0);
+            h.gemm_tr(2.0 * cfg.w_align, jn, jn, 1.0);
+            g.gemv_tr(2.0 * wp, jc, &self.r_pos[p], 1.0);
+            g.gemv_tr(2.0 * cfg.w_align, jn, &self.r_align[p], 1.0);
             if self.h[p] > 0.0 {
                 let gh = &self.grad_h[p];
-                *h += gh * gh.transpose() * (2.0 * cfg.w_slip);
-                *g += gh * (2.0 * cfg.w_slip * self.h[p]);
+                h.ger(2.0 * cfg.w_slip, gh, gh, 1.0);
+                g.axpy(2.0 * cfg.w_slip * self.h[p], gh, 1.0);
             }
         }
         for i in 0..h.nrows() {

@@ -17,7 +17,6 @@ pub use cost::{CostConfig, GraspPlan, LocalModel};
 pub use qp::{LocalQp, QpData, QpSolution, QpStatus};
 
 use crate::estimate::ContactEstimate;
-use nalgebra::DVector;
 
 /// What a controller is given at a control tick.
 #[derive(Clone, Copy, Debug)]
@@ -67,11 +66,10 @@ impl ControlStatus {
     }
 }
 
-/// A controller's answer.
-#[derive(Clone, Debug)]
+/// A controller's answer (the change of the joint targets is written into the caller's
+/// buffer: see [`Controller::control`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ControlOutput {
-    /// Change of the joint targets (always finite; zero on hold or fallback).
-    pub delta: DVector<f64>,
     /// What happened.
     pub status: ControlStatus,
     /// Cost J at this tick (before the step).
@@ -84,8 +82,10 @@ pub trait Controller: Send {
     fn name(&self) -> &'static str;
     /// Control rate as a divisor of the physics rate.
     fn rate_divisor(&self) -> usize;
-    /// One control tick.
-    fn control(&mut self, input: &ControlInput) -> ControlOutput;
+    /// One control tick: writes the change of the joint targets into `delta` (one entry
+    /// per joint, every entry written: finite, zero on hold or fallback). Allocates nothing
+    /// after the first ticks (the QP solver's own bookkeeping aside).
+    fn control(&mut self, input: &ControlInput, delta: &mut [f64]) -> ControlOutput;
     /// Forgets all state (a new trial).
     fn reset(&mut self);
 }

@@ -118,6 +118,8 @@ pub struct LocalQp {
     b: Vec<f64>,
     settings: DefaultSettings<f64>,
     solver: Option<DefaultSolver<f64>>,
+    /// The last solution (preallocated: a solve allocates nothing of ours).
+    sol: QpSolution,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -237,6 +239,13 @@ impl LocalQp {
             b: vec![0.0; rows],
             settings,
             solver: None,
+            sol: QpSolution {
+                status: QpStatus::SetupFailed,
+                dq: DVector::zeros(n),
+                slack: DVector::zeros(m),
+                z: DVector::zeros(rows),
+                iterations: 0,
+            },
         }
     }
 
@@ -275,14 +284,14 @@ impl LocalQp {
     }
 
     /// Solves; never panics. Non-finite data is refused before Clarabel sees it.
-    pub fn solve(&mut self, d: &QpData) -> QpSolution {
+    pub fn solve(&mut self, d: &QpData) -> &QpSolution {
         let (n, m) = (self.n, self.m);
-        let fail = |status| QpSolution {
-            status,
-            dq: DVector::zeros(n),
-            slack: DVector::zeros(m),
-            z: DVector::zeros(BAL + 2 * n + 2 * m),
-            iterations: 0,
+        let fail = |sol: &mut QpSolution, status| {
+            sol.status = status;
+            sol.dq.fill(0.0);
+            sol.slack.fill(0.0);
+            sol.z.fill(0.0);
+            sol.iterations = 0;
         };
         let finite = d.h.iter().all(|v| v.is_finite())
             && d.g.iter().all(|v| v.is_finite())
@@ -298,11 +307,13 @@ impl LocalQp {
                 .as_ref()
                 .is_none_or(|(b, e)| e.is_finite() && b.iter().all(|v| v.is_finite()));
         if !finite || d.h.nrows() != n || d.slip_rows.len() != m {
-            return fail(QpStatus::NonFiniteInput);
+            fail(&mut self.sol, QpStatus::NonFiniteInput);
+            return &self.sol;
         }
         // Bounds that cross make the box empty: the QP is infeasible.
         if d.lower.iter().zip(d.upper.iter()).any(|(l, u)| l > u) {
-            return fail(QpStatus::Infeasible);
+            fail(&mut self.sol, QpStatus::Infeasible);
+            return &self.sol;
         }
         for (k, &(r, c)) in self.p_entries.iter().enumerate() {
             self.p.nzval[k] = if r < n && c < n {
@@ -365,7 +376,10 @@ impl LocalQp {
                 self.settings.clone(),
             ) {
                 Ok(s) => self.solver = Some(s),
-                Err(_) => return fail(QpStatus::SetupFailed),
+                Err(_) => {
+                    fail(&mut self.sol, QpStatus::SetupFailed);
+                    return &self.sol;
+                }
             }
         }
         let solver = self.solver.as_mut().expect("built above");
@@ -373,20 +387,23 @@ impl LocalQp {
         let sol = &solver.solution;
         let status = QpStatus::of(sol.status);
         if !status.is_usable() || sol.x.iter().any(|v| !v.is_finite()) {
-            let mut f = fail(if status.is_usable() {
-                QpStatus::NumericalError
-            } else {
-                status
-            });
-            f.iterations = sol.iterations;
-            return f;
+            let iterations = sol.iterations;
+            fail(
+                &mut self.sol,
+                if status.is_usable() {
+                    QpStatus::NumericalError
+                } else {
+                    status
+                },
+            );
+            self.sol.iterations = iterations;
+            return &self.sol;
         }
-        QpSolution {
-            status,
-            dq: DVector::from_column_slice(&sol.x[..n]),
-            slack: DVector::from_column_slice(&sol.x[n..]),
-            z: DVector::from_column_slice(&sol.z),
-            iterations: sol.iterations,
-        }
+        self.sol.status = status;
+        self.sol.dq.copy_from_slice(&sol.x[..n]);
+        self.sol.slack.copy_from_slice(&sol.x[n..]);
+        self.sol.z.copy_from_slice(&sol.z);
+        self.sol.iterations = sol.iterations;
+        &self.sol
     }
 }
