@@ -91,7 +91,9 @@ fn qp_tick(c: &mut Criterion) {
     times.sort_by(|a, b| a.total_cmp(b));
     println!(
         "qp_control_tick/four_finger_16dof over 2000 ticks: median {:.1} us, p99 {:.1} us, {:?}",
-        times[1000], times[1980], qp.statuses
+        times[1000],
+        times[1980],
+        qp.statuses()
     );
     // The same without the balance band (6 rows coupling every joint).
     let cfg = ControllerConfig {

@@ -22,6 +22,7 @@ pub mod metrics;
 pub mod model;
 pub mod montecarlo;
 pub mod plots;
+pub mod probe;
 pub mod refine;
 pub mod report;
 pub mod runner;

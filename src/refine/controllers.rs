@@ -499,8 +499,10 @@ pub struct QpController {
     last_push: Vec<Option<(f64, f64)>>,
     /// Slip rows of pads that went inactive, kept for reuse.
     spare_rows: Vec<Option<(DVector<f64>, f64)>>,
-    /// Solves per status.
-    pub statuses: std::collections::BTreeMap<QpStatus, u64>,
+    /// The balance rows while the band is off, kept for reuse.
+    spare_balance: Option<(nalgebra::Matrix3xX<f64>, f64)>,
+    /// Solves per status, indexed by `QpStatus as usize` (see [`QpController::statuses`]).
+    status_counts: [u64; QpStatus::ALL.len()],
 }
 
 impl QpController {
@@ -529,14 +531,26 @@ impl QpController {
             last_dq: 0.0,
             k_online: vec![None; m],
             last_push: vec![None; m],
-            spare_rows: vec![None; m],
-            statuses: Default::default(),
+            // Made here, so that the first solve (often long after warm-up) allocates
+            // nothing of ours.
+            spare_rows: vec![Some((DVector::zeros(n), 0.0)); m],
+            status_counts: [0; QpStatus::ALL.len()],
+            spare_balance: Some((nalgebra::Matrix3xX::zeros(n), 0.0)),
         }
     }
 
     /// The decision state.
     pub fn decision(&self) -> &Decision {
         &self.decision
+    }
+
+    /// Solves so far, by status (statuses never seen are left out).
+    pub fn statuses(&self) -> std::collections::BTreeMap<QpStatus, u64> {
+        QpStatus::ALL
+            .iter()
+            .filter(|s| self.status_counts[**s as usize] > 0)
+            .map(|s| (*s, self.status_counts[*s as usize]))
+            .collect()
     }
 
     /// The QP data of the last solve (for checks).
@@ -568,7 +582,7 @@ impl Controller for QpController {
             Ok(c) => c,
             Err(out) => {
                 if let ControlStatus::Fallback(s) = out.status {
-                    *self.statuses.entry(s).or_default() += 1;
+                    self.status_counts[s as usize] += 1;
                 }
                 return out;
             }
@@ -602,20 +616,20 @@ impl Controller for QpController {
         }
         if self.cfg.balance {
             m.balance(input.contacts, &mut self.balance);
-            match self.data.balance.as_mut() {
-                Some((b, e)) => {
-                    b.copy_from(&self.balance);
-                    *e = self.cfg.balance_tolerance;
-                }
-                None => {
-                    self.data.balance = Some((self.balance.clone(), self.cfg.balance_tolerance))
-                }
-            }
-        } else {
-            self.data.balance = None;
+            let mut rows = self
+                .data
+                .balance
+                .take()
+                .or_else(|| self.spare_balance.take())
+                .unwrap_or_else(|| (self.balance.clone(), 0.0));
+            rows.0.copy_from(&self.balance);
+            rows.1 = self.cfg.balance_tolerance;
+            self.data.balance = Some(rows);
+        } else if let Some(rows) = self.data.balance.take() {
+            self.spare_balance = Some(rows);
         }
         let sol = self.qp.solve(&self.data);
-        *self.statuses.entry(sol.status).or_default() += 1;
+        self.status_counts[sol.status as usize] += 1;
         let status = match sol.status {
             QpStatus::Solved => ControlStatus::Solved,
             QpStatus::AlmostSolved => ControlStatus::AlmostSolved,

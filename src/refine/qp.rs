@@ -66,6 +66,17 @@ pub enum QpStatus {
 }
 
 impl QpStatus {
+    /// Every status, in declaration order.
+    pub const ALL: [QpStatus; 7] = [
+        QpStatus::Solved,
+        QpStatus::AlmostSolved,
+        QpStatus::Infeasible,
+        QpStatus::NumericalError,
+        QpStatus::MaxIterations,
+        QpStatus::NonFiniteInput,
+        QpStatus::SetupFailed,
+    ];
+
     /// Whether the solution may be used.
     pub fn is_usable(self) -> bool {
         matches!(self, QpStatus::Solved | QpStatus::AlmostSolved)
@@ -357,6 +368,7 @@ impl LocalQp {
             self.b[BAL + 2 * n + m + pi] = 0.0;
         }
         let cones = [NonnegativeConeT(BAL + 2 * n + 2 * m)];
+        let clarabel = crate::probe::Dependency::enter();
         let updated = match self.solver.as_mut() {
             Some(s) => {
                 s.update_P(&self.p.nzval).is_ok()
@@ -384,6 +396,7 @@ impl LocalQp {
         }
         let solver = self.solver.as_mut().expect("built above");
         solver.solve();
+        drop(clarabel);
         let sol = &solver.solution;
         let status = QpStatus::of(sol.status);
         if !status.is_usable() || sol.x.iter().any(|v| !v.is_finite()) {

@@ -179,6 +179,8 @@ pub struct World {
     /// Pad index → (body, shape indices).
     pub(crate) pads: Vec<(usize, Vec<usize>)>,
     pub(crate) objects: Vec<(RigidBodyHandle, ColliderHandle)>,
+    /// The external wrench last set on each object (force, torque), world frame.
+    wrenches: Vec<(Vector3<f64>, Vector3<f64>)>,
     ground: Option<ColliderHandle>,
     palm_target: Isometry3<f64>,
     time: f64,
@@ -478,6 +480,7 @@ impl World {
             hand_colliders,
             pads,
             objects: Vec::new(),
+            wrenches: Vec::new(),
             ground,
             palm_target: placement.pose,
             time: 0.0,
@@ -531,7 +534,10 @@ impl World {
             let pose = iso_to_glam(&self.palm_target);
             self.pw.bodies[w].set_next_kinematic_position(pose);
         }
-        self.pw.step();
+        {
+            let _rapier = crate::probe::Dependency::enter();
+            self.pw.step();
+        }
         self.time += self.pw.integration_parameters.dt as f64;
         self.steps += 1;
         if !self.pw.quarantine().is_empty() {
@@ -738,6 +744,7 @@ impl World {
         if !extra.is_finite() {
             return Err(SimError::NonFinite { what: "payload" });
         }
+        let _rapier = crate::probe::Dependency::enter();
         let rb = &mut self.pw.bodies[self.objects[object].0];
         let current = rb.mass() as f64;
         if current + extra <= 0.0 {
@@ -790,6 +797,7 @@ impl World {
             });
         }
         let ch = self.objects[object].1;
+        let _rapier = crate::probe::Dependency::enter();
         self.pw.colliders[ch].set_friction(mu as f32);
         Ok(())
     }
@@ -802,6 +810,17 @@ impl World {
         force: Vector3<f64>,
         torque: Vector3<f64>,
     ) {
+        // Rapier keeps user forces from step to step: touch the body (which also books it
+        // as modified, an allocation inside Rapier) only when the wrench changes.
+        if self.wrenches.get(object) == Some(&(force, torque)) {
+            return;
+        }
+        if self.wrenches.len() <= object {
+            self.wrenches
+                .resize(object + 1, (Vector3::zeros(), Vector3::zeros()));
+        }
+        self.wrenches[object] = (force, torque);
+        let _rapier = crate::probe::Dependency::enter();
         let rb = &mut self.pw.bodies[self.objects[object].0];
         rb.reset_forces(false);
         rb.reset_torques(false);

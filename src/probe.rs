@@ -1,0 +1,31 @@
+//! Marks the stretches of a step that run inside third-party engines (Rapier's step,
+//! Clarabel's solve), so that a counting allocator can tell their heap allocations from
+//! ours (`tests/no_alloc.rs`). A thread-local depth counter: two accesses per marked call.
+
+use std::cell::Cell;
+
+thread_local! {
+    static DEPTH: Cell<u32> = const { Cell::new(0) };
+}
+
+/// Whether the current thread is inside a marked third-party call.
+pub fn in_dependency() -> bool {
+    DEPTH.with(|d| d.get() > 0)
+}
+
+/// While alive, the current thread counts as inside a third-party call.
+pub(crate) struct Dependency(());
+
+impl Dependency {
+    /// Enters a marked stretch.
+    pub(crate) fn enter() -> Dependency {
+        DEPTH.with(|d| d.set(d.get() + 1));
+        Dependency(())
+    }
+}
+
+impl Drop for Dependency {
+    fn drop(&mut self) {
+        DEPTH.with(|d| d.set(d.get() - 1));
+    }
+}
