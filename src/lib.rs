@@ -15,6 +15,7 @@
 // Index loops read better than iterator chains in the numeric kernels.
 #![allow(clippy::needless_range_loop)]
 
+pub mod bench;
 pub mod convert;
 pub mod estimate;
 pub mod grasp;

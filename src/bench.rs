@@ -1,0 +1,276 @@
+//! The figures behind `tactile-grasp bench`: every stage of the loop timed on the
+//! committed fixtures in one run, as medians over repeated batches, with the ratios that
+//! matter (closed loop against raw physics, simulated against wall time) taken within the
+//! same run. Also the fixtures the criterion benches share (`benches/`).
+//!
+//! Wall-clock figures; nothing here is deterministic or asserted.
+
+use crate::estimate::{EstimatorConfig, Perception};
+use crate::grasp::GraspSetup;
+use crate::model::HandModel;
+use crate::refine::{ControllerConfig, by_name};
+use crate::runner::{Perturbation, Trial, TrialConfig};
+use crate::sim::{GroundTruth, ObjectShape, World, WorldConfig};
+use crate::tactile::{SensorModel, TactileSystem};
+use nalgebra::Point3;
+use std::hint::black_box;
+use std::path::Path;
+use std::time::Instant;
+
+/// One measured figure.
+#[derive(Clone, Debug)]
+pub struct Figure {
+    /// What was measured.
+    pub name: String,
+    /// Median, in `unit`.
+    pub value: f64,
+    /// Unit of `value`.
+    pub unit: &'static str,
+    /// Derived figures (rates, ratios) and remarks.
+    pub note: String,
+}
+
+/// Median of a sample (sorted in place); NaN when empty.
+pub fn median(xs: &mut [f64]) -> f64 {
+    if xs.is_empty() {
+        return f64::NAN;
+    }
+    xs.sort_by(f64::total_cmp);
+    let n = xs.len();
+    if n % 2 == 1 {
+        xs[n / 2]
+    } else {
+        0.5 * (xs[n / 2 - 1] + xs[n / 2])
+    }
+}
+
+/// Median time of one call of `f`, µs: `samples` batches of `iters` calls each.
+pub fn time_us(samples: usize, iters: usize, mut f: impl FnMut()) -> f64 {
+    let mut t: Vec<f64> = (0..samples)
+        .map(|_| {
+            let s = Instant::now();
+            for _ in 0..iters {
+                f();
+            }
+            s.elapsed().as_secs_f64() * 1e6 / iters as f64
+        })
+        .collect();
+    median(&mut t)
+}
+
+/// Every part of the sensor model switched on (gain spread, noise, drift, crosstalk,
+/// 12-bit ADC, 2% dead taxels, one sample of latency, lag).
+pub fn full_sensor() -> SensorModel {
+    SensorModel {
+        gain_std: 0.05,
+        noise_std: 200.0,
+        drift_std: 20.0,
+        crosstalk: 0.02,
+        adc_bits: Some(12),
+        full_scale: 2e5,
+        dead_fraction: 0.02,
+        latency: 1,
+        lag_tau: 0.002,
+        ..Default::default()
+    }
+}
+
+/// A cube of side `side` m whose faces are split into `n` × `n` squares: a closed,
+/// outward-facing mesh of 12 n² triangles that is geometrically the plain cube (so the
+/// grasp is the same whatever `n`).
+pub fn subdivided_cube(side: f64, n: usize) -> ObjectShape {
+    let n = n.max(1);
+    let h = side / 2.0;
+    let mut vertices = Vec::new();
+    let mut triangles = Vec::new();
+    // Each face: an origin corner and two edge directions (u × v points outwards).
+    let faces: [([f64; 3], [f64; 3], [f64; 3]); 6] = [
+        ([h, -h, -h], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]),
+        ([-h, -h, -h], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]),
+        ([-h, h, -h], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]),
+        ([-h, -h, -h], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]),
+        ([-h, -h, h], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]),
+        ([-h, -h, -h], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]),
+    ];
+    for (o, u, v) in faces {
+        let base = vertices.len() as u32;
+        for i in 0..=n {
+            for j in 0..=n {
+                let (a, b) = (side * i as f64 / n as f64, side * j as f64 / n as f64);
+                vertices.push(Point3::new(
+                    o[0] + a * u[0] + b * v[0],
+                    o[1] + a * u[1] + b * v[1],
+                    o[2] + a * u[2] + b * v[2],
+                ));
+            }
+        }
+        let at = |i: usize, j: usize| base + (i * (n + 1) + j) as u32;
+        for i in 0..n {
+            for j in 0..n {
+                triangles.push([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
+                triangles.push([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
+            }
+        }
+    }
+    ObjectShape::TriMesh {
+        vertices,
+        triangles,
+    }
+}
+
+/// The held-object world of a setup (closed on the table, table removed, settled).
+pub fn held(hand: &HandModel, setup: &GraspSetup) -> Result<World, String> {
+    setup
+        .held_world(&WorldConfig::default(), hand, 0.3)
+        .map(|(w, _)| w)
+        .map_err(|e| e.to_string())
+}
+
+/// Median physics step of a held world, µs.
+pub fn physics_step_us(world: &mut World, samples: usize) -> f64 {
+    for _ in 0..50 {
+        world.step();
+    }
+    time_us(samples, 100, || {
+        black_box(world.step());
+    })
+}
+
+/// Median sensing tick (ground truth, synthesis, sensor model, estimation) of a held world
+/// with `hand`'s pads, µs.
+pub fn sensing_us(world: &World, hand: &HandModel, sensor: &SensorModel, samples: usize) -> f64 {
+    let mut tactile = TactileSystem::new(hand, sensor, 7).expect("valid sensor");
+    let mut perception = Perception::new(hand, &tactile.synth.pads, &EstimatorConfig::default());
+    let mut truth = GroundTruth::default();
+    let mut q = vec![0.0; hand.num_joints()];
+    time_us(samples, 100, || {
+        world.ground_truth_into(&mut truth);
+        tactile.step(world, &truth);
+        world.read_joint_positions(&mut q);
+        black_box(perception.update(&q, tactile.readings())[0].f_n);
+    })
+}
+
+/// The closed loop of the four-finger hand holding the cube under `controller`, with the
+/// default scenario's payload step at 0.2 s: median time of one main-phase step, µs, over
+/// control periods (each sample a whole number of periods, so control ticks are included
+/// in proportion), measured after the payload.
+pub fn closed_loop_step_us(
+    hand: &HandModel,
+    setup: &GraspSetup,
+    controller: &str,
+    sensor: &SensorModel,
+    samples: usize,
+) -> f64 {
+    let cfg = TrialConfig {
+        sensor: sensor.clone(),
+        duration: 2.0,
+        perturbations: vec![Perturbation::Payload {
+            time: 0.2,
+            mass: 0.2,
+        }],
+        ..Default::default()
+    };
+    let pitches = crate::tactile::pad_pitches(hand);
+    let mut c = by_name(controller, hand, &pitches, &ControllerConfig::default()).expect("name");
+    let mut trial = Trial::start(hand, setup, &cfg, c.as_mut()).expect("trial starts");
+    for _ in 0..200 {
+        let _ = trial.step();
+    }
+    // At most 1.8 s of main phase in all: the default scenario's length (the qp controller
+    // lets the cube go after about 3.5 s of this payload; see the README).
+    let per = (1600 / samples.max(1)).clamp(10, 100) / 10 * 10;
+    time_us(samples, per, || {
+        black_box(trial.step().ok());
+    })
+}
+
+/// Runs the default scenario `runs` times: (median wall s of the whole run, simulated s of
+/// the whole run, simulated s of the main phase, medians of the main phase's wall, physics,
+/// sensing and control s).
+pub fn default_scenario(path: &Path, runs: usize) -> Result<(f64, f64, f64, [f64; 4]), String> {
+    let sc = crate::scenario::load(path).map_err(|e| e.to_string())?;
+    let g = &sc.spec.grasp;
+    let sim = g.close_time + g.squeeze_time + g.settle_time + sc.spec.duration;
+    let mut wall = Vec::new();
+    let mut parts: [Vec<f64>; 4] = Default::default();
+    for _ in 0..runs {
+        let t = Instant::now();
+        let r = crate::scenario::execute(&sc)?;
+        wall.push(t.elapsed().as_secs_f64());
+        let o = &r.outcome;
+        for (v, x) in
+            parts
+                .iter_mut()
+                .zip([o.wall_time, o.physics_time, o.sense_time, o.control_time])
+        {
+            v.push(x);
+        }
+    }
+    let m = parts.each_mut().map(|v| median(v));
+    Ok((median(&mut wall), sim, sc.spec.duration, m))
+}
+
+/// Median QP control tick (linearise, assemble, Clarabel solve) of the four-finger hand on
+/// the held cube's estimates with every pad on the verge of slipping, µs; the Clarabel
+/// solve alone on the same data, µs; and the status of the solve.
+pub fn qp_tick_us(
+    hand: &HandModel,
+    world: &mut World,
+    balance: bool,
+    samples: usize,
+) -> (f64, f64, crate::refine::ControlStatus) {
+    use crate::estimate::ContactEstimate;
+    use crate::refine::{ControlInput, Controller, GraspPlan, QpController};
+    let mut tactile = TactileSystem::new(hand, &SensorModel::default(), 1).expect("sensor");
+    let mut perception = Perception::new(hand, &tactile.synth.pads, &EstimatorConfig::default());
+    let mut truth = GroundTruth::default();
+    let mut q = vec![0.0; hand.num_joints()];
+    for _ in 0..20 {
+        world.step();
+        world.ground_truth_into(&mut truth);
+        tactile.step(world, &truth);
+        world.read_joint_positions(&mut q);
+        perception.update(&q, tactile.readings());
+    }
+    let plan = GraspPlan::from_estimates(perception.estimates());
+    let est: Vec<ContactEstimate> = perception
+        .estimates()
+        .iter()
+        .map(|e| {
+            let t = e.f_t.try_normalize(1e-12).unwrap_or(nalgebra::Vector3::z());
+            ContactEstimate {
+                f_t: t * 0.98 * 0.8 * e.f_n,
+                h: -0.02,
+                gamma: 0.02 * 0.8 * e.f_n,
+                ..*e
+            }
+        })
+        .collect();
+    let pitches = crate::tactile::pad_pitches(hand);
+    let cfg = ControllerConfig {
+        balance,
+        ..Default::default()
+    };
+    let mut qp = QpController::new(hand, &pitches, &cfg);
+    let targets = world.joint_targets().to_vec();
+    let input = ControlInput {
+        time: 0.0,
+        q: &q,
+        targets: &targets,
+        contacts: &est,
+        plan: &plan,
+    };
+    let mut delta = vec![0.0; q.len()];
+    let status = qp.control(&input, &mut delta).status;
+    let us = time_us(samples, 20, || {
+        black_box(qp.control(&input, &mut delta).cost);
+    });
+    // The solve alone, on the same data.
+    let data = qp.last_data().clone();
+    let mut solver = crate::refine::LocalQp::new(hand.num_joints(), qp.qp().chains().to_vec());
+    let solve = time_us(samples, 20, || {
+        black_box(solver.solve(&data).iterations);
+    });
+    (us, solve, status)
+}
