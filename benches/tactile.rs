@@ -15,18 +15,7 @@ use tactile_grasp::tactile::{SensorModel, TactileSystem};
 fn tactile_tick(c: &mut Criterion) {
     let mut g = c.benchmark_group("tactile_tick");
     // A realistic, fully switched-on sensor.
-    let model = SensorModel {
-        gain_std: 0.05,
-        noise_std: 200.0,
-        drift_std: 20.0,
-        crosstalk: 0.02,
-        adc_bits: Some(12),
-        full_scale: 2e5,
-        dead_fraction: 0.02,
-        latency: 1,
-        lag_tau: 0.002,
-        ..Default::default()
-    };
+    let model = tactile_grasp::bench::full_sensor();
     for side in [8usize, 16, 32] {
         let mut hand = HandModel::load("assets/hands/four_finger/hand.toml").unwrap();
         for p in &mut hand.pads {

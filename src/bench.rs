@@ -211,57 +211,92 @@ pub fn default_scenario(path: &Path, runs: usize) -> Result<(f64, f64, f64, [f64
     Ok((median(&mut wall), sim, sc.spec.duration, m))
 }
 
+/// The QP benchmarks' input: the held cube's estimates after 20 more steps, with every
+/// pad on the verge of slipping (shear at 98% of the friction cone), the plan recorded
+/// from them, the joint angles and targets, and the pads' pitches.
+#[derive(Clone, Debug)]
+pub struct QpFixture {
+    /// Joint angles, rad.
+    pub q: Vec<f64>,
+    /// Joint targets, rad.
+    pub targets: Vec<f64>,
+    /// Contact estimates per pad.
+    pub contacts: Vec<crate::estimate::ContactEstimate>,
+    /// The plan.
+    pub plan: crate::refine::GraspPlan,
+    /// Taxel pitch per pad, m.
+    pub pitches: Vec<f64>,
+}
+
+impl QpFixture {
+    /// From a held world (stepped 20 more times).
+    pub fn new(hand: &HandModel, world: &mut World) -> QpFixture {
+        use crate::estimate::ContactEstimate;
+        let mut tactile = TactileSystem::new(hand, &SensorModel::default(), 1).expect("sensor");
+        let mut perception =
+            Perception::new(hand, &tactile.synth.pads, &EstimatorConfig::default());
+        let mut truth = GroundTruth::default();
+        let mut q = vec![0.0; hand.num_joints()];
+        for _ in 0..20 {
+            world.step();
+            world.ground_truth_into(&mut truth);
+            tactile.step(world, &truth);
+            world.read_joint_positions(&mut q);
+            perception.update(&q, tactile.readings());
+        }
+        let plan = crate::refine::GraspPlan::from_estimates(perception.estimates());
+        let contacts = perception
+            .estimates()
+            .iter()
+            .map(|e| {
+                let t = e.f_t.try_normalize(1e-12).unwrap_or(nalgebra::Vector3::z());
+                ContactEstimate {
+                    f_t: t * 0.98 * 0.8 * e.f_n,
+                    h: -0.02,
+                    gamma: 0.02 * 0.8 * e.f_n,
+                    ..*e
+                }
+            })
+            .collect();
+        QpFixture {
+            q,
+            targets: world.joint_targets().to_vec(),
+            contacts,
+            plan,
+            pitches: crate::tactile::pad_pitches(hand),
+        }
+    }
+
+    /// The control input it makes.
+    pub fn input(&self) -> crate::refine::ControlInput<'_> {
+        crate::refine::ControlInput {
+            time: 0.0,
+            q: &self.q,
+            targets: &self.targets,
+            contacts: &self.contacts,
+            plan: &self.plan,
+        }
+    }
+}
+
 /// Median QP control tick (linearise, assemble, Clarabel solve) of the four-finger hand on
-/// the held cube's estimates with every pad on the verge of slipping, µs; the Clarabel
-/// solve alone on the same data, µs; and the status of the solve.
+/// the [`QpFixture`], µs; the Clarabel solve alone on the same data, µs; and the status of
+/// the solve.
 pub fn qp_tick_us(
     hand: &HandModel,
     world: &mut World,
     balance: bool,
     samples: usize,
 ) -> (f64, f64, crate::refine::ControlStatus) {
-    use crate::estimate::ContactEstimate;
-    use crate::refine::{ControlInput, Controller, GraspPlan, QpController};
-    let mut tactile = TactileSystem::new(hand, &SensorModel::default(), 1).expect("sensor");
-    let mut perception = Perception::new(hand, &tactile.synth.pads, &EstimatorConfig::default());
-    let mut truth = GroundTruth::default();
-    let mut q = vec![0.0; hand.num_joints()];
-    for _ in 0..20 {
-        world.step();
-        world.ground_truth_into(&mut truth);
-        tactile.step(world, &truth);
-        world.read_joint_positions(&mut q);
-        perception.update(&q, tactile.readings());
-    }
-    let plan = GraspPlan::from_estimates(perception.estimates());
-    let est: Vec<ContactEstimate> = perception
-        .estimates()
-        .iter()
-        .map(|e| {
-            let t = e.f_t.try_normalize(1e-12).unwrap_or(nalgebra::Vector3::z());
-            ContactEstimate {
-                f_t: t * 0.98 * 0.8 * e.f_n,
-                h: -0.02,
-                gamma: 0.02 * 0.8 * e.f_n,
-                ..*e
-            }
-        })
-        .collect();
-    let pitches = crate::tactile::pad_pitches(hand);
+    use crate::refine::{Controller, QpController};
+    let fx = QpFixture::new(hand, world);
     let cfg = ControllerConfig {
         balance,
         ..Default::default()
     };
-    let mut qp = QpController::new(hand, &pitches, &cfg);
-    let targets = world.joint_targets().to_vec();
-    let input = ControlInput {
-        time: 0.0,
-        q: &q,
-        targets: &targets,
-        contacts: &est,
-        plan: &plan,
-    };
-    let mut delta = vec![0.0; q.len()];
+    let mut qp = QpController::new(hand, &fx.pitches, &cfg);
+    let input = fx.input();
+    let mut delta = vec![0.0; fx.q.len()];
     let status = qp.control(&input, &mut delta).status;
     let us = time_us(samples, 20, || {
         black_box(qp.control(&input, &mut delta).cost);

@@ -18,7 +18,9 @@ pub struct ReportError {
     pub source: std::io::Error,
 }
 
-fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ReportError> {
+/// Writes `bytes` to `path` through a temporary file and a rename (synced first), so a
+/// half-written file never appears under its name.
+pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ReportError> {
     let tmp = path.with_extension("partial");
     let e = |source| ReportError {
         path: path.to_path_buf(),

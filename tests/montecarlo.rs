@@ -5,20 +5,10 @@ mod common;
 use common::tg;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 const TINY: &str = "tests/fixtures/montecarlo/tiny.toml";
-static N: AtomicUsize = AtomicUsize::new(0);
-
 fn tmp() -> PathBuf {
-    let d = std::env::temp_dir().join(format!(
-        "tg-mc-{}-{}",
-        std::process::id(),
-        N.fetch_add(1, Ordering::SeqCst)
-    ));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::tmp_dir("mc")
 }
 
 fn mc(out: &Path, extra: &[&str]) -> (i32, String, String) {

@@ -62,19 +62,12 @@ use tactile_grasp::runner::{Perturbation, Trial, TrialConfig};
 use tactile_grasp::sim::{GroundTruth, WorldConfig};
 use tactile_grasp::tactile::{SensorModel, TactileSystem};
 
-/// Every part of the sensor model switched on.
+/// Every part of the sensor model switched on (with two samples of latency, so the
+/// latency ring is exercised too).
 fn full_sensor() -> SensorModel {
     SensorModel {
-        gain_std: 0.05,
-        noise_std: 200.0,
-        drift_std: 20.0,
-        crosstalk: 0.02,
-        adc_bits: Some(12),
-        full_scale: 2e5,
-        dead_fraction: 0.02,
         latency: 2,
-        lag_tau: 0.002,
-        ..Default::default()
+        ..tactile_grasp::bench::full_sensor()
     }
 }
 

@@ -3,18 +3,9 @@
 use std::path::{Path, PathBuf};
 mod common;
 use common::tg;
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-static N: AtomicUsize = AtomicUsize::new(0);
 
 fn tmp() -> PathBuf {
-    let d = std::env::temp_dir().join(format!(
-        "tg-sc-{}-{}",
-        std::process::id(),
-        N.fetch_add(1, Ordering::SeqCst)
-    ));
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::tmp_dir("sc")
 }
 
 /// The default scenario with one edit, written where its relative paths still resolve.

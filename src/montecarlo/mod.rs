@@ -440,11 +440,7 @@ fn line_trial(line: &str) -> String {
 }
 
 fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), StudyError> {
-    let tmp = path.with_extension("partial");
-    let mut f = std::fs::File::create(&tmp).map_err(|e| file_err(&tmp, e))?;
-    f.write_all(bytes).map_err(|e| file_err(&tmp, e))?;
-    f.sync_all().map_err(|e| file_err(&tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| file_err(path, e))
+    crate::report::write_atomic(path, bytes).map_err(|e| file_err(&e.path, e.source))
 }
 
 fn json_pretty<T: Serialize>(v: &T) -> String {
