@@ -437,7 +437,7 @@ fn check(
     out: Option<PathBuf>,
 ) -> Result<bool, CliError> {
     use std::sync::Mutex;
-    use tactile_grasp::scenario::{LoadedScenario, collect, execute, junit_xml, load};
+    use tactile_grasp::scenario::{LoadedScenario, collect, execute_catching, junit_xml, load};
     let files = collect(paths)?;
     if files.is_empty() {
         return Err(CliError::Usage("check: no scenario files found".into()));
@@ -469,11 +469,7 @@ fn check(
                         .and_then(|x| x.to_str())
                         .unwrap_or("run")
                         .to_string();
-                    // A panic in one trial must not take the batch down.
-                    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| execute(sc)))
-                        .unwrap_or_else(|_| {
-                            Err(format!("{}: the trial panicked", sc.path.display()))
-                        });
+                    let r = execute_catching(sc);
                     let row = match r {
                         Ok(run) => {
                             let dir = root.join(&stem);

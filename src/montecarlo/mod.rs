@@ -220,17 +220,7 @@ fn run_controller(path: &Path, spec: Scenario, hand: &HandModel) -> ControllerRe
         spec,
         hand: hand.clone(),
     };
-    let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        crate::scenario::execute(&sc)
-    }))
-    .unwrap_or_else(|p| {
-        let msg = p
-            .downcast_ref::<&str>()
-            .map(|s| s.to_string())
-            .or_else(|| p.downcast_ref::<String>().cloned())
-            .unwrap_or_default();
-        Err(format!("the trial panicked: {msg}"))
-    });
+    let run = crate::scenario::execute_catching(&sc);
     match run {
         Err(e) => ControllerResult {
             controller: name,

@@ -213,6 +213,23 @@ pub fn execute(sc: &LoadedScenario) -> Result<ScenarioRun, String> {
     Ok(ScenarioRun { outcome, checks })
 }
 
+/// [`execute`], with a panic inside the trial turned into an error carrying its message,
+/// so that one bad trial cannot take a batch down.
+pub fn execute_catching(sc: &LoadedScenario) -> Result<ScenarioRun, String> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| execute(sc))).unwrap_or_else(|p| {
+        let msg = p
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| p.downcast_ref::<String>().cloned())
+            .unwrap_or_default();
+        Err(format!(
+            "{}: the trial panicked: {}",
+            sc.path.display(),
+            crate::model::one_line(&msg)
+        ))
+    })
+}
+
 /// The scenario files of a folder (`*.toml`, sorted), or the files given.
 pub fn collect(args: &[PathBuf]) -> Result<Vec<PathBuf>, ScenarioError> {
     let mut out = Vec::new();
