@@ -85,60 +85,73 @@ fn kkt_residual(
     (primal, dual, stat, compl)
 }
 
-#[test]
-fn qp_solutions_satisfy_kkt_on_random_well_posed_problems() {
+/// A random QP of the four-finger shape: H block-diagonal by finger and SPD, a quarter of
+/// the slip rows switched off, the balance band on or off. `scale` multiplies the
+/// objective (H and g) and the slip-row gradients, to check that the solver does not
+/// depend on the data's units.
+fn random_problem(rng: &mut StdRng, chains: &[Vec<usize>], balance: bool, scale: f64) -> QpData {
+    let n = 16;
+    let mut h = DMatrix::zeros(n, n);
+    for c in chains {
+        let m = DMatrix::from_fn(4, 4, |_, _| rng.random_range(-1.0..1.0));
+        let blk = &m * m.transpose() * 100.0;
+        for (i, &a) in c.iter().enumerate() {
+            for (j, &b) in c.iter().enumerate() {
+                h[(a, b)] = blk[(i, j)];
+            }
+        }
+    }
+    for i in 0..n {
+        h[(i, i)] += 10.0;
+    }
+    let g = DVector::from_fn(n, |_, _| rng.random_range(-2.0..2.0));
+    let tr = 0.01;
+    let slip_rows = chains
+        .iter()
+        .map(|c| {
+            if rng.random_range(0.0..1.0) < 0.25 {
+                return None;
+            }
+            let mut gh = DVector::zeros(n);
+            for &j in c {
+                gh[j] = rng.random_range(-30.0..5.0) * scale;
+            }
+            Some((gh, rng.random_range(-0.3..0.1)))
+        })
+        .collect();
+    let mut bal = Matrix3xX::zeros(n);
+    for v in bal.iter_mut() {
+        *v = rng.random_range(-1.0..1.0);
+    }
+    QpData {
+        h: h * scale,
+        g: g * scale,
+        lower: DVector::from_element(n, -tr),
+        upper: DVector::from_element(n, tr),
+        slip_rows,
+        balance: balance.then_some((bal, 0.01)),
+        slack_quadratic: 1e4,
+        slack_linear: 1e3,
+    }
+}
+
+/// Solves 50 random problems and checks each against its KKT conditions, computed here
+/// from the dense data, and against feasible random neighbours. Returns the worst
+/// residuals (primal, dual sign, stationarity relative to ‖q‖∞ + 1, complementarity) and
+/// the largest iteration count.
+fn solve_and_check(balance: bool, scale: f64, seed: u64) -> ((f64, f64, f64, f64), u32) {
     let n = 16;
     // Four 4-joint fingers.
     let chains: Vec<Vec<usize>> = (0..4).map(|f| (4 * f..4 * f + 4).collect()).collect();
     let mut qp = LocalQp::new(n, chains.clone());
-    let mut rng = StdRng::seed_from_u64(2);
+    let mut rng = StdRng::seed_from_u64(seed);
     let mut worst: (f64, f64, f64, f64) = (0.0, 0.0, 0.0, 0.0);
+    let mut iterations = 0;
     for _ in 0..50 {
-        // H block-diagonal by finger, SPD.
-        let mut h = DMatrix::zeros(n, n);
-        for c in &chains {
-            let m = DMatrix::from_fn(4, 4, |_, _| rng.random_range(-1.0..1.0));
-            let blk = &m * m.transpose() * 100.0;
-            for (i, &a) in c.iter().enumerate() {
-                for (j, &b) in c.iter().enumerate() {
-                    h[(a, b)] = blk[(i, j)];
-                }
-            }
-        }
-        for i in 0..n {
-            h[(i, i)] += 10.0;
-        }
-        let g = DVector::from_fn(n, |_, _| rng.random_range(-2.0..2.0));
-        let tr = 0.01;
-        let slip_rows = chains
-            .iter()
-            .map(|c| {
-                if rng.random_range(0.0..1.0) < 0.25 {
-                    return None;
-                }
-                let mut gh = DVector::zeros(n);
-                for &j in c {
-                    gh[j] = rng.random_range(-30.0..5.0);
-                }
-                Some((gh, rng.random_range(-0.3..0.1)))
-            })
-            .collect();
-        let mut bal = Matrix3xX::zeros(n);
-        for v in bal.iter_mut() {
-            *v = rng.random_range(-1.0..1.0);
-        }
-        let data = QpData {
-            h,
-            g,
-            lower: DVector::from_element(n, -tr),
-            upper: DVector::from_element(n, tr),
-            slip_rows,
-            balance: Some((bal, 0.01)),
-            slack_quadratic: 1e4,
-            slack_linear: 1e3,
-        };
+        let data = random_problem(&mut rng, &chains, balance, scale);
         let sol = qp.solve(&data).clone();
         assert!(sol.status.is_usable(), "{:?}", sol.status);
+        iterations = iterations.max(sol.iterations);
         let (p, q) = qp.dense_objective();
         let (a, b) = qp.dense_constraints();
         let x = DVector::from_iterator(n + 4, sol.dq.iter().chain(sol.slack.iter()).copied());
@@ -149,18 +162,28 @@ fn qp_solutions_satisfy_kkt_on_random_well_posed_problems() {
             let d = DVector::from_fn(n + 4, |_, _| rng.random_range(-1e-4..1e-4));
             let y = &x + &d;
             if (&b - &a * &y).min() >= 0.0 {
-                assert!(f(&y) >= f(&x) - 1e-9, "a feasible neighbour is better");
+                assert!(
+                    f(&y) >= f(&x) - 1e-9 * scale,
+                    "a feasible neighbour is better"
+                );
             }
         }
+        let qn = q.amax() + 1.0;
         worst = (
             worst.0.max(r.0),
             worst.1.max(r.1),
-            worst.2.max(r.2),
-            worst.3.max(r.3),
+            worst.2.max(r.2 / qn),
+            worst.3.max(r.3 / qn),
         );
     }
+    (worst, iterations)
+}
+
+#[test]
+fn qp_solutions_satisfy_kkt_on_random_well_posed_problems() {
+    let (worst, iterations) = solve_and_check(true, 1.0, 2);
     eprintln!(
-        "worst primal {:e}, dual sign {:e}, stationarity {:e}, complementarity {:e}",
+        "worst primal {:e}, dual sign {:e}, stationarity {:e}, complementarity {:e}; {iterations} iterations at most",
         worst.0, worst.1, worst.2, worst.3
     );
     assert!(
@@ -171,6 +194,27 @@ fn qp_solutions_satisfy_kkt_on_random_well_posed_problems() {
         worst.2,
         worst.3
     );
+}
+
+/// Regression: switched-off rows used b = 1e6 and the data was passed unscaled, so a QP
+/// without the balance band took 16-19 interior-point iterations (and some scenario QPs
+/// hit the 50-iteration limit) where 8-11 suffice (on these random problems: up to 22 where 15 suffice). Now the rows are equilibrated, the
+/// objective normalised and free rows read `0 ≤ 1`: the iteration count must not depend on
+/// the band or on the data's units, and the answers must stay exact.
+#[test]
+fn switched_off_rows_and_the_data_scale_do_not_cost_iterations() {
+    let mut most = Vec::new();
+    for (balance, scale) in [(true, 1.0), (false, 1.0), (true, 1e3), (false, 1e-2)] {
+        let (worst, iterations) = solve_and_check(balance, scale, 5);
+        eprintln!("balance {balance}, scale {scale}: {iterations} iterations at most, {worst:?}");
+        assert!(
+            worst.0 <= 1e-6 && worst.1 <= 1e-6 && worst.2 <= 1e-6 && worst.3 <= 1e-6,
+            "balance {balance}, scale {scale}: {worst:?}"
+        );
+        most.push(iterations);
+    }
+    // Before the fix: 22, 22, 15 and 19 at most; after: 14, 14, 11 and 15.
+    assert!(most.iter().all(|&i| i <= 16), "iterations at most {most:?}");
 }
 
 /// Lesson Problem 3: on J(q) = ½ qᵀ A q with L = λ_max(A), a gradient step with α < 2/L

@@ -127,6 +127,10 @@ pub struct LocalQp {
     a_entries: Vec<AEntry>,
     q: Vec<f64>,
     b: Vec<f64>,
+    /// Each constraint row is divided by its largest coefficient before the solve.
+    row_scale: Vec<f64>,
+    /// The objective is multiplied by this (1 / the largest joint diagonal of P).
+    kappa: f64,
     settings: DefaultSettings<f64>,
     solver: Option<DefaultSolver<f64>>,
     /// The last solution (preallocated: a solve allocates nothing of ours).
@@ -149,9 +153,12 @@ fn col_of(a: &CscMatrix<f64>, k: usize) -> usize {
     a.colptr.partition_point(|&p| p <= k) - 1
 }
 
-/// Right-hand side of a slip row with no constraint (finite: Clarabel's presolve removes
-/// rows with b ≥ 1e20, which would block the in-place updates).
-const FREE_ROW: f64 = 1e6;
+/// Right-hand side of a row that is switched off (its coefficients are zero, or only the
+/// slack's −1): `0 ≤ 1` can never bind. Finite, because Clarabel's presolve removes rows
+/// with b ≥ 1e20, which would block the in-place updates; and of unit size, because a huge
+/// slack in an interior-point method slows convergence (b = 1e6 took 17 iterations where
+/// 9 suffice).
+const FREE_ROW: f64 = 1.0;
 
 impl std::fmt::Debug for LocalQp {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -164,7 +171,8 @@ impl std::fmt::Debug for LocalQp {
 
 impl LocalQp {
     /// A QP over `n` joints with one slip row per pad; `chains[p]` are the joints pad `p`
-    /// can move. Settings as measured in the design (≈80 µs median for 16 joints).
+    /// can move. Tolerances 1e-9 on the equilibrated problem (see `equilibrate`): 8-11
+    /// iterations, ≈65 µs median for 16 joints on the default scenario's QPs.
     pub fn new(n: usize, chains: Vec<Vec<usize>>) -> Self {
         let m = chains.len();
         let nv = n + m;
@@ -232,9 +240,9 @@ impl LocalQp {
             .iterative_refinement_enable(false)
             .static_regularization_enable(false)
             .max_step_fraction(0.999)
-            .tol_gap_abs(1e-7)
-            .tol_gap_rel(1e-7)
-            .tol_feas(1e-7)
+            .tol_gap_abs(1e-9)
+            .tol_gap_rel(1e-9)
+            .tol_feas(1e-9)
             .max_iter(50)
             .build()
             .expect("valid settings");
@@ -248,6 +256,8 @@ impl LocalQp {
             a_entries,
             q: vec![0.0; nv],
             b: vec![0.0; rows],
+            row_scale: vec![1.0; rows],
+            kappa: 1.0,
             settings,
             solver: None,
             sol: QpSolution {
@@ -277,10 +287,12 @@ impl LocalQp {
         let mut a = DMatrix::zeros(rows, self.n + self.m);
         for col in 0..self.n + self.m {
             for k in self.a.colptr[col]..self.a.colptr[col + 1] {
-                a[(self.a.rowval[k], col)] = self.a.nzval[k];
+                let r = self.a.rowval[k];
+                a[(r, col)] = self.a.nzval[k] * self.row_scale[r];
             }
         }
-        (a, DVector::from_vec(self.b.clone()))
+        let b = self.b.iter().zip(&self.row_scale).map(|(b, s)| b * s);
+        (a, DVector::from_iterator(rows, b))
     }
 
     /// The current objective: full symmetric P and q.
@@ -288,10 +300,10 @@ impl LocalQp {
         let nv = self.n + self.m;
         let mut p = DMatrix::zeros(nv, nv);
         for (k, &(r, c)) in self.p_entries.iter().enumerate() {
-            p[(r, c)] = self.p.nzval[k];
-            p[(c, r)] = self.p.nzval[k];
+            p[(r, c)] = self.p.nzval[k] / self.kappa;
+            p[(c, r)] = self.p.nzval[k] / self.kappa;
         }
-        (p, DVector::from_vec(self.q.clone()))
+        (p, DVector::from_vec(self.q.clone()) / self.kappa)
     }
 
     /// Solves; never panics. Non-finite data is refused before Clarabel sees it.
@@ -367,6 +379,7 @@ impl LocalQp {
             self.b[BAL + 2 * n + pi] = d.slip_rows[pi].as_ref().map_or(FREE_ROW, |(_, r)| *r);
             self.b[BAL + 2 * n + m + pi] = 0.0;
         }
+        self.equilibrate(n);
         let cones = [NonnegativeConeT(BAL + 2 * n + 2 * m)];
         let clarabel = crate::probe::Dependency::enter();
         let updated = match self.solver.as_mut() {
@@ -415,8 +428,47 @@ impl LocalQp {
         self.sol.status = status;
         self.sol.dq.copy_from_slice(&sol.x[..n]);
         self.sol.slack.copy_from_slice(&sol.x[n..]);
-        self.sol.z.copy_from_slice(&sol.z);
+        for (r, z) in self.sol.z.iter_mut().enumerate() {
+            *z = sol.z[r] / (self.kappa * self.row_scale[r]);
+        }
         self.sol.iterations = sol.iterations;
         &self.sol
+    }
+
+    /// Scales the assembled problem in place: every constraint row divided by its largest
+    /// coefficient, the objective by its largest joint curvature. Clarabel's termination
+    /// tests are absolute below unit norms, so unscaled data (curvatures ~10³, gradients of
+    /// h ~10²) made it take 15 iterations where 9 suffice for the same accuracy, and
+    /// occasionally stall; its own equilibration costs more than it saves at this size.
+    fn equilibrate(&mut self, n: usize) {
+        self.row_scale.fill(0.0);
+        for (k, v) in self.a.nzval.iter().enumerate() {
+            let r = self.a.rowval[k];
+            self.row_scale[r] = self.row_scale[r].max(v.abs());
+        }
+        for s in self.row_scale.iter_mut() {
+            if !(s.is_finite() && *s > 1e-12) {
+                *s = 1.0;
+            }
+        }
+        for (k, v) in self.a.nzval.iter_mut().enumerate() {
+            *v /= self.row_scale[self.a.rowval[k]];
+        }
+        for (b, s) in self.b.iter_mut().zip(&self.row_scale) {
+            *b /= s;
+        }
+        let curvature = self
+            .p_entries
+            .iter()
+            .zip(&self.p.nzval)
+            .filter(|((r, c), _)| r == c && *r < n)
+            .fold(0.0_f64, |m, (_, v)| m.max(*v));
+        self.kappa = if curvature.is_finite() && curvature > 0.0 {
+            1.0 / curvature
+        } else {
+            1.0
+        };
+        self.p.nzval.iter_mut().for_each(|v| *v *= self.kappa);
+        self.q.iter_mut().for_each(|v| *v *= self.kappa);
     }
 }
