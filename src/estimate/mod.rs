@@ -205,60 +205,86 @@ impl PadEstimator {
         for k in 0..n {
             self.weights[k] = clean(p[k]);
         }
-        let neighbours = |k: usize| {
-            let (i, j) = (k / cols, k % cols);
-            let mut out = [usize::MAX; 4];
-            if i > 0 {
-                out[0] = k - cols;
-            }
-            if i + 1 < rows {
-                out[1] = k + cols;
-            }
-            if j > 0 {
-                out[2] = k - 1;
-            }
-            if j + 1 < cols {
-                out[3] = k + 1;
-            }
-            out
-        };
         if self.cfg.dead_after > 0 {
-            for k in 0..n {
-                if self.dead[k] {
-                    continue;
-                }
-                if p[k] != 0.0 {
-                    self.zero_run[k] = 0;
-                    continue;
-                }
-                let lit = neighbours(k)
-                    .iter()
-                    .filter(|&&m| m != usize::MAX && self.weights[m] > 0.0)
-                    .count();
-                if lit >= 3 {
-                    self.zero_run[k] += 1;
-                    if self.zero_run[k] >= self.cfg.dead_after {
-                        self.dead[k] = true;
+            let w = &self.weights;
+            let mut any_dead = false;
+            for i in 0..rows {
+                for j in 0..cols {
+                    let k = i * cols + j;
+                    if k >= n {
+                        break;
                     }
-                } else {
-                    self.zero_run[k] = 0;
+                    if self.dead[k] {
+                        any_dead = true;
+                        continue;
+                    }
+                    if p[k] != 0.0 {
+                        self.zero_run[k] = 0;
+                        continue;
+                    }
+                    let lit = usize::from(i > 0 && w[k - cols] > 0.0)
+                        + usize::from(i + 1 < rows && k + cols < n && w[k + cols] > 0.0)
+                        + usize::from(j > 0 && w[k - 1] > 0.0)
+                        + usize::from(j + 1 < cols && k + 1 < n && w[k + 1] > 0.0);
+                    if lit >= 3 {
+                        self.zero_run[k] += 1;
+                        if self.zero_run[k] >= self.cfg.dead_after {
+                            self.dead[k] = true;
+                            any_dead = true;
+                        }
+                    } else {
+                        self.zero_run[k] = 0;
+                    }
                 }
             }
-            for k in 0..n {
-                if self.dead[k] {
-                    let (mut s, mut c) = (0.0, 0);
-                    for m in neighbours(k) {
-                        if m != usize::MAX && !self.dead[m] {
-                            s += self.weights[m];
-                            c += 1;
+            if any_dead {
+                for k in 0..n {
+                    if self.dead[k] {
+                        let (i, j) = (k / cols, k % cols);
+                        let (mut s, mut c) = (0.0, 0);
+                        for (ok, m) in [
+                            (i > 0, k.wrapping_sub(cols)),
+                            (i + 1 < rows, k + cols),
+                            (j > 0, k.wrapping_sub(1)),
+                            (j + 1 < cols, k + 1),
+                        ] {
+                            if ok && m < n && !self.dead[m] {
+                                s += self.weights[m];
+                                c += 1;
+                            }
                         }
+                        self.weights[k] = if c > 0 { s / c as f64 } else { 0.0 };
                     }
-                    self.weights[k] = if c > 0 { s / c as f64 } else { 0.0 };
                 }
             }
         }
-        let lit = self.weights[..n].iter().filter(|w| **w > 0.0).count();
-        let Some((f_n, cop_pad)) = centre_of_pressure(&self.weights[..n], &self.layout) else {
+        // One pass for the lit count, the force, its moment and (3-axis pads) the shear sum.
+        let (mut lit, mut f_n, mut moment, mut shear) =
+            (0, 0.0, Vector3::zeros(), Vector3::zeros());
+        let shears = if self.three_axis {
+            reading.shear()
+        } else {
+            &[]
+        };
+        for (k, (w, t)) in self.weights[..n]
+            .iter()
+            .zip(&self.layout.taxels)
+            .enumerate()
+        {
+            if *w > 0.0 {
+                let wa = w * t.area;
+                lit += 1;
+                f_n += wa;
+                moment += t.position.coords * wa;
+                if let Some(s) = shears.get(k)
+                    && s.iter().all(|v| v.is_finite())
+                {
+                    shear += s * t.area;
+                }
+            }
+        }
+        let cop = (f_n > 0.0).then(|| (f_n, Point3::from(moment / f_n)));
+        let Some((f_n, cop_pad)) = cop else {
             self.in_contact = false;
             self.c_rest = None;
             return ContactEstimate {
@@ -279,13 +305,7 @@ impl PadEstimator {
             self.c_rest = None;
             Vector3::zeros()
         } else if self.three_axis {
-            let mut t = Vector3::zeros();
-            for (k, s) in reading.shear().iter().enumerate().take(n) {
-                if self.weights[k] > 0.0 && s.iter().all(|v| v.is_finite()) {
-                    t += s * self.layout.taxels[k].area;
-                }
-            }
-            proj * t
+            proj * shear
         } else {
             let rest = *self.c_rest.get_or_insert(cop_pad);
             proj * ((cop_pad - rest) * self.shear_stiffness)

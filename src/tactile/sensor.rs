@@ -183,7 +183,6 @@ pub struct PadSensor {
     /// Per channel-major value: [pressure..., shear x..., shear y..., shear z...].
     lagged: Vec<f64>,
     bias: Vec<f64>,
-    work: Vec<f64>,
     scratch: Vec<f64>,
     /// Ring of `latency + 1` sampled frames.
     ring: Vec<Vec<f64>>,
@@ -232,7 +231,6 @@ impl PadSensor {
             faults,
             lagged: vec![0.0; m],
             bias: vec![0.0; m],
-            work: vec![0.0; m],
             scratch: vec![0.0; n],
             ring: vec![vec![0.0; m]; model.latency + 1],
             head: 0,
@@ -314,21 +312,29 @@ impl PadSensor {
         let drift = (m.drift_std > 0.0)
             .then(|| Normal::new(0.0, m.drift_std * dt_sample.sqrt()).expect("finite"));
         let any_fault = self.faults.iter().any(|f| *f != Fault::None);
+        // The new sample is built in place in the ring slot it goes to (latency: the ring
+        // holds `latency + 1` samples and the oldest is emitted).
+        self.head = (self.head + 1) % self.ring.len();
+        let frame = &mut self.ring[self.head];
         for c in 0..self.channels {
             let base = c * n;
             let src = &self.lagged[base..base + n];
-            if m.gain_std > 0.0 {
+            let work = &mut frame[base..base + n];
+            if m.crosstalk > 0.0 {
+                if m.gain_std > 0.0 {
+                    for k in 0..n {
+                        self.scratch[k] = src[k] * self.gains[k];
+                    }
+                } else {
+                    self.scratch[..n].copy_from_slice(src);
+                }
+                crosstalk(&self.scratch[..n], work, self.rows, self.cols, m.crosstalk);
+            } else if m.gain_std > 0.0 {
                 for k in 0..n {
-                    self.scratch[k] = src[k] * self.gains[k];
+                    work[k] = src[k] * self.gains[k];
                 }
             } else {
-                self.scratch[..n].copy_from_slice(src);
-            }
-            let work = &mut self.work[base..base + n];
-            if m.crosstalk > 0.0 {
-                crosstalk(&self.scratch[..n], work, self.rows, self.cols, m.crosstalk);
-            } else {
-                work.copy_from_slice(&self.scratch[..n]);
+                work.copy_from_slice(src);
             }
             if let Some(d) = &drift {
                 let bias = &mut self.bias[base..base + n];
@@ -360,9 +366,6 @@ impl PadSensor {
                 }
             }
         }
-        // Latency: write the new sample into the ring, emit the oldest.
-        self.head = (self.head + 1) % self.ring.len();
-        self.ring[self.head].copy_from_slice(&self.work);
         self.samples += 1;
         self.emit(out);
         true

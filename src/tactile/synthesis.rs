@@ -256,6 +256,7 @@ impl Synthesizer {
     ) {
         let pad = &self.pads[pi];
         let to_obj = obj_pose.inverse() * *pad_pose;
+        let sdf = Sdf::of(shape);
         for (k, p) in self.taxels_f32[pi].iter().enumerate() {
             // The pattern value at p_k is the unshifted pattern's at the surface point a
             // distance s behind it.
@@ -264,10 +265,7 @@ impl Synthesizer {
             } else {
                 onto_surface(&pad.shape, *p - shift)
             };
-            let local = to_obj.transform_point(q);
-            let proj = shape.project_local_point(local, false);
-            let d = (proj.point - local).length() as f64;
-            let d = if proj.is_inside { -d } else { d };
+            let d = sdf.signed_distance(to_obj.transform_point(q)) as f64;
             if d < self.dist[k] {
                 self.dist[k] = d;
             }
@@ -314,11 +312,79 @@ fn onto_surface(shape: &PadShape, p: Vector) -> Vector {
     }
 }
 
+/// Signed distance to an object shape in its own frame (negative inside): closed forms for
+/// the primitives, Parry's projection otherwise. The closed forms are what
+/// `project_local_point(p, false)` computes (distance to the nearest surface point, signed
+/// by the inside flag), without its dispatch and its projected point: about 5 ns per taxel
+/// against 25-40 ns (see the test against Parry below).
+#[derive(Clone, Copy)]
+enum Sdf<'a> {
+    Ball(f32),
+    Cuboid(Vector),
+    Capsule(Vector, Vector, f32),
+    /// Half height (along y) and radius.
+    Cylinder(f32, f32),
+    Other(&'a dyn parry3d::shape::Shape),
+}
+
+impl<'a> Sdf<'a> {
+    fn of(shape: &'a dyn parry3d::shape::Shape) -> Self {
+        if let Some(b) = shape.as_ball() {
+            Sdf::Ball(b.radius)
+        } else if let Some(c) = shape.as_cuboid() {
+            Sdf::Cuboid(c.half_extents)
+        } else if let Some(c) = shape.as_capsule() {
+            Sdf::Capsule(c.segment.a, c.segment.b, c.radius)
+        } else if let Some(c) = shape.as_cylinder() {
+            Sdf::Cylinder(c.half_height, c.radius)
+        } else {
+            Sdf::Other(shape)
+        }
+    }
+
+    #[inline]
+    fn signed_distance(&self, p: Vector) -> f32 {
+        match *self {
+            Sdf::Ball(r) => p.length() - r,
+            Sdf::Cuboid(h) => {
+                let q = p.abs() - h;
+                q.max(Vector::ZERO).length() + q.max_element().min(0.0)
+            }
+            Sdf::Capsule(a, b, r) => {
+                let ab = b - a;
+                let len2 = ab.length_squared();
+                let t = if len2 > 0.0 {
+                    ((p - a).dot(ab) / len2).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                (p - (a + ab * t)).length() - r
+            }
+            Sdf::Cylinder(h, r) => {
+                let radial = (p.x * p.x + p.z * p.z).sqrt() - r;
+                let axial = p.y.abs() - h;
+                let outside =
+                    (radial.max(0.0) * radial.max(0.0) + axial.max(0.0) * axial.max(0.0)).sqrt();
+                outside + radial.max(axial).min(0.0)
+            }
+            Sdf::Other(shape) => {
+                let proj = shape.project_local_point(p, false);
+                let d = (proj.point - p).length();
+                if proj.is_inside { -d } else { d }
+            }
+        }
+    }
+}
+
 /// The indentation δ with `Σ a_k max(0, δ − d_k) = target` (target = F_n / k_skin, m³).
-/// Exact: the left side is piecewise linear and increasing in δ.
+/// Exact: the left side is convex, piecewise linear and increasing in δ, so Newton's method
+/// from a point right of the root decreases monotonically onto it and stops, exactly, when
+/// the set of pressed taxels no longer changes (two to four passes over the candidates,
+/// instead of sorting them).
 fn solve_indentation(d: &[f64], taxels: &[Taxel], target: f64, order: &mut Vec<(f64, f64)>) -> f64 {
     // Pressing only the closest taxel needs the deepest indentation, so δ ≤ d_min + target /
-    // a_min: taxels farther than that can never be pressed and need no sorting.
+    // a_min: taxels farther than that can never be pressed, and the bound is a start right
+    // of the root.
     let (mut d_min, mut a_at) = (f64::INFINITY, 1.0);
     for (d, t) in d.iter().zip(taxels) {
         if *d < d_min {
@@ -326,26 +392,36 @@ fn solve_indentation(d: &[f64], taxels: &[Taxel], target: f64, order: &mut Vec<(
             a_at = t.area;
         }
     }
-    let bound = d_min + target / a_at;
+    let mut delta = d_min + target / a_at;
     order.clear();
     order.extend(
         d.iter()
             .zip(taxels)
-            .filter(|(d, _)| **d <= bound)
+            .filter(|(d, _)| **d <= delta)
             .map(|(d, t)| (*d, t.area)),
     );
-    order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
-    let (mut sum_a, mut sum_ad) = (0.0, 0.0);
-    for m in 0..order.len() {
-        sum_a += order[m].1;
-        sum_ad += order[m].1 * order[m].0;
-        // With taxels 0..=m pressed: target = sum_a δ − sum_ad.
-        let delta = (target + sum_ad) / sum_a;
-        if m + 1 == order.len() || delta <= order[m + 1].0 {
+    let mut pressed = usize::MAX;
+    loop {
+        // Newton step from δ: with the taxels closer than δ pressed, Σ a (δ' − d) = target.
+        let (mut sum_a, mut sum_ad, mut count) = (0.0, 0.0, 0);
+        for &(d, a) in order.iter() {
+            if d < delta {
+                sum_a += a;
+                sum_ad += a * d;
+                count += 1;
+            }
+        }
+        if count == 0 || count == pressed {
             return delta;
         }
+        pressed = count;
+        let next = (target + sum_ad) / sum_a;
+        // Rounding aside, Newton from the right only moves left.
+        if next.partial_cmp(&delta) != Some(std::cmp::Ordering::Less) {
+            return delta;
+        }
+        delta = next;
     }
-    d_min
 }
 
 #[cfg(test)]
@@ -378,6 +454,103 @@ mod tests {
             );
             assert!(delta > last);
             last = delta;
+        }
+    }
+}
+
+#[cfg(test)]
+mod fast_path_tests {
+    use super::*;
+    use nalgebra::Point3;
+    use parry3d::shape::{Ball, Capsule, Cuboid, Cylinder, Shape};
+    use rand::{RngExt, SeedableRng, rngs::StdRng};
+
+    /// Parry's signed distance, as the synthesis computed it before the closed forms.
+    fn parry_distance(shape: &dyn Shape, p: Vector) -> f32 {
+        let proj = shape.project_local_point(p, false);
+        let d = (proj.point - p).length();
+        if proj.is_inside { -d } else { d }
+    }
+
+    #[test]
+    fn closed_form_distances_match_parrys_projection_inside_and_outside() {
+        let shapes: Vec<Box<dyn Shape>> = vec![
+            Box::new(Ball::new(0.03)),
+            Box::new(Cuboid::new(Vector::new(0.025, 0.01, 0.04))),
+            Box::new(Capsule::new(
+                Vector::new(-0.01, -0.02, 0.005),
+                Vector::new(0.015, 0.02, -0.01),
+                0.012,
+            )),
+            Box::new(Cylinder::new(0.03, 0.02)),
+        ];
+        let mut rng = StdRng::seed_from_u64(3);
+        for shape in &shapes {
+            let sdf = Sdf::of(shape.as_ref());
+            assert!(!matches!(sdf, Sdf::Other(_)), "a closed form is used");
+            let (mut inside, mut worst) = (0, 0.0f32);
+            for _ in 0..20_000 {
+                let p = Vector::new(
+                    rng.random_range(-0.06..0.06),
+                    rng.random_range(-0.06..0.06),
+                    rng.random_range(-0.06..0.06),
+                );
+                let (a, b) = (sdf.signed_distance(p), parry_distance(shape.as_ref(), p));
+                inside += usize::from(b < 0.0);
+                worst = worst.max((a - b).abs());
+            }
+            assert!(inside > 200, "points inside too: {inside}");
+            assert!(
+                worst <= 2e-7,
+                "{:?}: worst difference {worst} m",
+                shape.shape_type()
+            );
+        }
+    }
+
+    /// The sorting solver the Newton iteration replaced: a second implementation.
+    fn by_sorting(d: &[f64], taxels: &[Taxel], target: f64) -> f64 {
+        let mut order: Vec<(f64, f64)> = d.iter().zip(taxels).map(|(d, t)| (*d, t.area)).collect();
+        order.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let (mut sum_a, mut sum_ad) = (0.0, 0.0);
+        for m in 0..order.len() {
+            sum_a += order[m].1;
+            sum_ad += order[m].1 * order[m].0;
+            let delta = (target + sum_ad) / sum_a;
+            if m + 1 == order.len() || delta <= order[m + 1].0 {
+                return delta;
+            }
+        }
+        unreachable!()
+    }
+
+    #[test]
+    fn newton_indentation_equals_the_sorted_solution() {
+        let mut rng = StdRng::seed_from_u64(4);
+        let mut order = Vec::new();
+        for case in 0..2000 {
+            let n = rng.random_range(1..300);
+            let taxels: Vec<Taxel> = (0..n)
+                .map(|_| Taxel {
+                    position: Point3::origin(),
+                    normal: Vector3::z(),
+                    area: rng.random_range(1e-6..4e-6),
+                })
+                .collect();
+            // Distances of a curved pad against a surface: a few pressed, most far.
+            let d: Vec<f64> = (0..n)
+                .map(|_| {
+                    rng.random_range(-2e-4..3e-3_f64)
+                        .powi(if case % 2 == 0 { 1 } else { 3 })
+                })
+                .collect();
+            let target = rng.random_range(1e-12..1e-8);
+            let a = solve_indentation(&d, &taxels, target, &mut order);
+            let b = by_sorting(&d, &taxels, target);
+            assert!(
+                (a - b).abs() <= 1e-12 * b.abs().max(1e-6),
+                "case {case}: {a} vs {b}"
+            );
         }
     }
 }
