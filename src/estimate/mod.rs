@@ -156,6 +156,7 @@ pub struct PadEstimator {
     zero_run: Vec<u32>,
     dead: Vec<bool>,
     weights: Vec<f64>,
+    lit_neighbours: Vec<u8>,
 }
 
 impl PadEstimator {
@@ -173,6 +174,7 @@ impl PadEstimator {
             zero_run: vec![0; n],
             dead: vec![false; n],
             weights: vec![0.0; n],
+            lit_neighbours: vec![0; n],
         }
     }
 
@@ -206,36 +208,44 @@ impl PadEstimator {
             self.weights[k] = clean(p[k]);
         }
         if self.cfg.dead_after > 0 {
-            let w = &self.weights;
-            let mut any_dead = false;
+            // Lit 4-neighbours per taxel, counted from the (few) lit taxels.
+            self.lit_neighbours.fill(0);
             for i in 0..rows {
                 for j in 0..cols {
                     let k = i * cols + j;
                     if k >= n {
                         break;
                     }
-                    if self.dead[k] {
-                        any_dead = true;
-                        continue;
-                    }
-                    if p[k] != 0.0 {
-                        self.zero_run[k] = 0;
-                        continue;
-                    }
-                    let lit = usize::from(i > 0 && w[k - cols] > 0.0)
-                        + usize::from(i + 1 < rows && k + cols < n && w[k + cols] > 0.0)
-                        + usize::from(j > 0 && w[k - 1] > 0.0)
-                        + usize::from(j + 1 < cols && k + 1 < n && w[k + 1] > 0.0);
-                    if lit >= 3 {
-                        self.zero_run[k] += 1;
-                        if self.zero_run[k] >= self.cfg.dead_after {
-                            self.dead[k] = true;
-                            any_dead = true;
+                    if self.weights[k] > 0.0 {
+                        let nb = &mut self.lit_neighbours;
+                        if i > 0 {
+                            nb[k - cols] += 1;
                         }
-                    } else {
-                        self.zero_run[k] = 0;
+                        if i + 1 < rows && k + cols < n {
+                            nb[k + cols] += 1;
+                        }
+                        if j > 0 {
+                            nb[k - 1] += 1;
+                        }
+                        if j + 1 < cols && k + 1 < n {
+                            nb[k + 1] += 1;
+                        }
                     }
                 }
+            }
+            // A taxel reading exactly 0 amid at least 3 lit neighbours counts up; any other
+            // reading resets its count (the counts of dead taxels no longer matter).
+            let mut any_dead = false;
+            let after = self.cfg.dead_after;
+            for (((run, dead), nb), v) in self.zero_run[..n]
+                .iter_mut()
+                .zip(&mut self.dead[..n])
+                .zip(&self.lit_neighbours[..n])
+                .zip(&p[..n])
+            {
+                *run = if *v == 0.0 && *nb >= 3 { *run + 1 } else { 0 };
+                *dead |= *run >= after;
+                any_dead |= *dead;
             }
             if any_dead {
                 for k in 0..n {

@@ -22,7 +22,6 @@ use crate::convert::*;
 use crate::model::{Geometry, HandModel, JointKind};
 use nalgebra::{DVector, Isometry3, Point3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
-use std::collections::HashMap;
 
 /// Integration and contact settings of the world.
 #[derive(Clone, Debug, PartialEq)]
@@ -166,6 +165,32 @@ pub(crate) struct HandCollider {
     pub shape: usize,
 }
 
+/// Hand colliders by handle: a slot per arena index, checked against the full handle
+/// (looked up for every contact point of every step; a SipHash map cost more than the rest
+/// of the lookup).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct HandColliders {
+    slots: Vec<Option<(ColliderHandle, HandCollider)>>,
+}
+
+impl HandColliders {
+    fn insert(&mut self, handle: ColliderHandle, c: HandCollider) {
+        let i = handle.into_raw_parts().0 as usize;
+        if self.slots.len() <= i {
+            self.slots.resize(i + 1, None);
+        }
+        self.slots[i] = Some((handle, c));
+    }
+
+    /// The hand collider behind `handle`, if it is one.
+    pub(crate) fn get(&self, handle: &ColliderHandle) -> Option<&HandCollider> {
+        match self.slots.get(handle.into_raw_parts().0 as usize) {
+            Some(Some((h, c))) if h == handle => Some(c),
+            _ => None,
+        }
+    }
+}
+
 /// The simulated world.
 pub struct World {
     pw: PhysicsWorld,
@@ -175,7 +200,7 @@ pub struct World {
     upper: Vec<f64>,
     gains: Vec<(f64, f64, f64)>,
     targets: Vec<f64>,
-    pub(crate) hand_colliders: HashMap<ColliderHandle, HandCollider>,
+    pub(crate) hand_colliders: HandColliders,
     /// Pad index → (body, shape indices).
     pub(crate) pads: Vec<(usize, Vec<usize>)>,
     pub(crate) objects: Vec<(RigidBodyHandle, ColliderHandle)>,
@@ -322,7 +347,7 @@ impl World {
 
         let hand_groups = InteractionGroups::new(HAND, Group::ALL ^ HAND, InteractionTestMode::And);
         let mut bodies = Vec::with_capacity(model.bodies.len());
-        let mut hand_colliders = HashMap::new();
+        let mut hand_colliders = HandColliders::default();
         for (bi, b) in model.bodies.iter().enumerate() {
             let world_pose = placement.pose * poses.bodies[bi];
             let builder = if bi == 0 && !placement.driven {

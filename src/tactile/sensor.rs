@@ -297,7 +297,11 @@ impl PadSensor {
             for (k, t) in truth.shear.iter().enumerate().take(n) {
                 for c in 0..3 {
                     let y = &mut self.lagged[(c + 1) * n + k];
-                    *y += alpha * (t[c] - *y);
+                    *y = if alpha == 1.0 {
+                        t[c]
+                    } else {
+                        *y + alpha * (t[c] - *y)
+                    };
                 }
             }
         }

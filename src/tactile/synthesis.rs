@@ -118,7 +118,13 @@ pub struct PadLoad {
 pub struct Synthesizer {
     /// The pads, in model order.
     pub pads: Vec<PadGeometry>,
-    taxels_f32: Vec<Vec<Vector>>,
+    /// Taxel positions per pad, pad frame, as three coordinate arrays (the distance loop
+    /// over them vectorises).
+    taxels_f32: Vec<[Vec<f32>; 3]>,
+    /// Shifted taxel positions (pressure-only pads under shear), same layout.
+    shifted: [Vec<f32>; 3],
+    /// One object's distances, f32.
+    dist_f32: Vec<f32>,
     dist: Vec<f64>,
     order: Vec<(f64, f64)>,
     objects: Vec<usize>,
@@ -135,17 +141,20 @@ impl Synthesizer {
         let taxels_f32 = pads
             .iter()
             .map(|p| {
-                p.layout
-                    .taxels
-                    .iter()
-                    .map(|t| point_to_glam(&t.position))
-                    .collect()
+                let t = &p.layout.taxels;
+                [
+                    t.iter().map(|t| t.position.x as f32).collect(),
+                    t.iter().map(|t| t.position.y as f32).collect(),
+                    t.iter().map(|t| t.position.z as f32).collect(),
+                ]
             })
             .collect();
         let n = pads.iter().map(|p| p.layout.len()).max().unwrap_or(0);
         Synthesizer {
             pads,
             taxels_f32,
+            shifted: [vec![0.0; n], vec![0.0; n], vec![0.0; n]],
+            dist_f32: vec![0.0; n],
             dist: Vec::with_capacity(n),
             order: Vec::with_capacity(n),
             objects: Vec::with_capacity(4),
@@ -182,9 +191,9 @@ impl Synthesizer {
     /// Synthesises every pad's map for the world's current contacts.
     pub fn synthesize(&mut self, world: &World, truth: &GroundTruth, maps: &mut [PadMap]) {
         for pi in 0..self.pads.len() {
-            maps[pi].clear();
             let pc = &truth.pads[pi];
             if !pc.in_contact || pc.contact.normal_force <= 0.0 {
+                maps[pi].clear();
                 continue;
             }
             let pad = &self.pads[pi];
@@ -255,20 +264,32 @@ impl Synthesizer {
         shift: Vector,
     ) {
         let pad = &self.pads[pi];
+        let n = pad.layout.len();
         let to_obj = obj_pose.inverse() * *pad_pose;
-        let sdf = Sdf::of(shape);
-        for (k, p) in self.taxels_f32[pi].iter().enumerate() {
+        let [xs, ys, zs] = if shift == Vector::ZERO {
+            &self.taxels_f32[pi]
+        } else {
             // The pattern value at p_k is the unshifted pattern's at the surface point a
             // distance s behind it.
-            let q = if shift == Vector::ZERO {
-                *p
-            } else {
-                onto_surface(&pad.shape, *p - shift)
-            };
-            let d = sdf.signed_distance(to_obj.transform_point(q)) as f64;
-            if d < self.dist[k] {
-                self.dist[k] = d;
+            let [x0, y0, z0] = &self.taxels_f32[pi];
+            for k in 0..n {
+                let q = onto_surface(&pad.shape, Vector::new(x0[k], y0[k], z0[k]) - shift);
+                self.shifted[0][k] = q.x;
+                self.shifted[1][k] = q.y;
+                self.shifted[2][k] = q.z;
             }
+            &self.shifted
+        };
+        let out = &mut self.dist_f32[..n];
+        let frame = Frame::of(&to_obj);
+        match Sdf::of(shape) {
+            // The common shapes get their own loops, which vectorise.
+            Sdf::Ball(r) => frame.fill(xs, ys, zs, out, |p| ball_distance(r, p)),
+            Sdf::Cuboid(h) => frame.fill(xs, ys, zs, out, |p| cuboid_distance(h, p)),
+            sdf => frame.fill(xs, ys, zs, out, |p| sdf.signed_distance(p)),
+        }
+        for (d, e) in self.dist.iter_mut().zip(out.iter()) {
+            *d = d.min(*e as f64);
         }
     }
 
@@ -277,17 +298,20 @@ impl Synthesizer {
         let pad = &self.pads[pi];
         let n = pad.layout.len();
         let f_n = load.normal_force;
-        if f_n.is_nan() || f_n <= 0.0 || self.dist.iter().all(|d| d.is_infinite()) {
+        if f_n.is_nan() || f_n <= 0.0 {
             out.clear();
             return;
         }
         let k_skin = pad.skin_stiffness();
-        let delta = solve_indentation(
+        let Some(delta) = solve_indentation(
             &self.dist,
             &pad.layout.taxels,
             f_n / k_skin,
             &mut self.order,
-        );
+        ) else {
+            out.clear();
+            return;
+        };
         for k in 0..n {
             out.pressure[k] = k_skin * (delta - self.dist[k]).max(0.0);
         }
@@ -309,6 +333,34 @@ fn onto_surface(shape: &PadShape, p: Vector) -> Vector {
             Vector::new(p.x, yz.x, yz.y)
         }
         PadShape::Flat { .. } => Vector::new(p.x, p.y, 0.0),
+    }
+}
+
+/// A rigid transform as rotation columns and translation, for the taxel loop.
+struct Frame {
+    c: [Vector; 3],
+    t: Vector,
+}
+
+impl Frame {
+    fn of(pose: &Pose) -> Self {
+        Frame {
+            c: [
+                pose.rotation * Vector::X,
+                pose.rotation * Vector::Y,
+                pose.rotation * Vector::Z,
+            ],
+            t: pose.translation,
+        }
+    }
+
+    /// `out[k] = f(self · p_k)` for the points `(xs[k], ys[k], zs[k])`.
+    #[inline(always)]
+    fn fill(&self, xs: &[f32], ys: &[f32], zs: &[f32], out: &mut [f32], f: impl Fn(Vector) -> f32) {
+        let [c0, c1, c2] = self.c;
+        for (((o, x), y), z) in out.iter_mut().zip(xs).zip(ys).zip(zs) {
+            *o = f(c0 * *x + c1 * *y + c2 * *z + self.t);
+        }
     }
 }
 
@@ -345,11 +397,8 @@ impl<'a> Sdf<'a> {
     #[inline]
     fn signed_distance(&self, p: Vector) -> f32 {
         match *self {
-            Sdf::Ball(r) => p.length() - r,
-            Sdf::Cuboid(h) => {
-                let q = p.abs() - h;
-                q.max(Vector::ZERO).length() + q.max_element().min(0.0)
-            }
+            Sdf::Ball(r) => ball_distance(r, p),
+            Sdf::Cuboid(h) => cuboid_distance(h, p),
             Sdf::Capsule(a, b, r) => {
                 let ab = b - a;
                 let len2 = ab.length_squared();
@@ -376,12 +425,30 @@ impl<'a> Sdf<'a> {
     }
 }
 
+/// Signed distance to a ball of radius `r` at the origin.
+#[inline(always)]
+fn ball_distance(r: f32, p: Vector) -> f32 {
+    p.length() - r
+}
+
+/// Signed distance to a cuboid of half extents `h` at the origin.
+#[inline(always)]
+fn cuboid_distance(h: Vector, p: Vector) -> f32 {
+    let q = p.abs() - h;
+    q.max(Vector::ZERO).length() + q.max_element().min(0.0)
+}
+
 /// The indentation δ with `Σ a_k max(0, δ − d_k) = target` (target = F_n / k_skin, m³).
 /// Exact: the left side is convex, piecewise linear and increasing in δ, so Newton's method
 /// from a point right of the root decreases monotonically onto it and stops, exactly, when
 /// the set of pressed taxels no longer changes (two to four passes over the candidates,
-/// instead of sorting them).
-fn solve_indentation(d: &[f64], taxels: &[Taxel], target: f64, order: &mut Vec<(f64, f64)>) -> f64 {
+/// instead of sorting them). `None` when no taxel has a finite distance (no object).
+fn solve_indentation(
+    d: &[f64],
+    taxels: &[Taxel],
+    target: f64,
+    order: &mut Vec<(f64, f64)>,
+) -> Option<f64> {
     // Pressing only the closest taxel needs the deepest indentation, so δ ≤ d_min + target /
     // a_min: taxels farther than that can never be pressed, and the bound is a start right
     // of the root.
@@ -391,6 +458,9 @@ fn solve_indentation(d: &[f64], taxels: &[Taxel], target: f64, order: &mut Vec<(
             d_min = *d;
             a_at = t.area;
         }
+    }
+    if !d_min.is_finite() {
+        return None;
     }
     let mut delta = d_min + target / a_at;
     order.clear();
@@ -412,13 +482,13 @@ fn solve_indentation(d: &[f64], taxels: &[Taxel], target: f64, order: &mut Vec<(
             }
         }
         if count == 0 || count == pressed {
-            return delta;
+            return Some(delta);
         }
         pressed = count;
         let next = (target + sum_ad) / sum_a;
         // Rounding aside, Newton from the right only moves left.
         if next.partial_cmp(&delta) != Some(std::cmp::Ordering::Less) {
-            return delta;
+            return Some(delta);
         }
         delta = next;
     }
@@ -442,7 +512,7 @@ mod tests {
         let mut order = Vec::new();
         let mut last = f64::NEG_INFINITY;
         for target in [1e-6, 0.01, 0.3, 1.0, 5.0, 50.0] {
-            let delta = solve_indentation(&d, &taxels, target, &mut order);
+            let delta = solve_indentation(&d, &taxels, target, &mut order).expect("finite");
             let got: f64 = d
                 .iter()
                 .zip(&taxels)
@@ -508,6 +578,57 @@ mod fast_path_tests {
         }
     }
 
+    #[test]
+    fn taxel_distances_of_a_turned_pad_match_parry_for_every_object_shape() {
+        let shape = PadShape::SphereCap {
+            radius: 0.012,
+            half_angle: 0.6,
+        };
+        let grid = TaxelGrid::default();
+        let mut s = Synthesizer::from_pads(vec![PadGeometry::standalone("p", shape, grid)]);
+        let pad_pose = Pose::from_parts(
+            Vector::new(0.003, -0.002, 0.001),
+            parry3d::math::Rot3::from_scaled_axis(Vector::new(0.3, -0.5, 0.2)),
+        );
+        let obj_pose = Pose::from_parts(
+            Vector::new(0.001, 0.002, 0.03),
+            parry3d::math::Rot3::from_scaled_axis(Vector::new(-0.2, 0.4, 0.7)),
+        );
+        let shapes: Vec<Box<dyn Shape>> = vec![
+            Box::new(Ball::new(0.02)),
+            Box::new(Cuboid::new(Vector::new(0.025, 0.015, 0.02))),
+            Box::new(Capsule::new_y(0.01, 0.015)),
+            Box::new(Cylinder::new(0.02, 0.018)),
+            Box::new(
+                parry3d::shape::ConvexPolyhedron::from_convex_hull(&[
+                    Vector::new(-0.02, -0.02, -0.02),
+                    Vector::new(0.02, -0.02, -0.02),
+                    Vector::new(0.0, 0.03, -0.02),
+                    Vector::new(0.0, 0.0, 0.025),
+                ])
+                .expect("hull"),
+            ),
+        ];
+        for (i, obj) in shapes.iter().enumerate() {
+            s.begin(0, &PadLoad::default());
+            s.add_object(0, &pad_pose, obj.as_ref(), &obj_pose, Vector::ZERO);
+            let to_obj = obj_pose.inverse() * pad_pose;
+            for (k, t) in s.pads[0].layout.taxels.iter().enumerate() {
+                let p = Vector::new(
+                    t.position.x as f32,
+                    t.position.y as f32,
+                    t.position.z as f32,
+                );
+                let want = parry_distance(obj.as_ref(), to_obj.transform_point(p)) as f64;
+                assert!(
+                    (s.dist[k] - want).abs() <= 1e-6,
+                    "shape {i}, taxel {k}: {} vs {want}",
+                    s.dist[k]
+                );
+            }
+        }
+    }
+
     /// The sorting solver the Newton iteration replaced: a second implementation.
     fn by_sorting(d: &[f64], taxels: &[Taxel], target: f64) -> f64 {
         let mut order: Vec<(f64, f64)> = d.iter().zip(taxels).map(|(d, t)| (*d, t.area)).collect();
@@ -545,7 +666,7 @@ mod fast_path_tests {
                 })
                 .collect();
             let target = rng.random_range(1e-12..1e-8);
-            let a = solve_indentation(&d, &taxels, target, &mut order);
+            let a = solve_indentation(&d, &taxels, target, &mut order).expect("finite");
             let b = by_sorting(&d, &taxels, target);
             assert!(
                 (a - b).abs() <= 1e-12 * b.abs().max(1e-6),
