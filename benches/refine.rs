@@ -1,6 +1,7 @@
 //! QP assembly + solve per control tick for the 16-DOF four-finger hand (issue 4 figures),
 //! on a fixture input: the held cube's estimates with every pad on the verge of slipping.
-//! Prints the p99 of 2000 timed ticks after criterion's median.
+//! Prints the p99 of 2000 timed ticks after criterion's median. Then the Clarabel solves
+//! alone, on the QPs one run of `scenarios/slip.toml` really solves.
 //!
 //! `cargo bench --bench refine`
 
@@ -52,6 +53,25 @@ fn qp_tick(c: &mut Criterion) {
     c.bench_function("qp_control_tick/four_finger_16dof_no_balance", |b| {
         b.iter(|| black_box(free.control(&input, &mut delta).cost))
     });
+    // The QPs the default scenario really solves (recorded from one run), replayed on one
+    // solver as the controller uses it: one iteration is all of them.
+    let (qps, chains) =
+        tactile_grasp::bench::scenario_qps(std::path::Path::new("scenarios/slip.toml")).unwrap();
+    let mut solver = tactile_grasp::refine::LocalQp::new(n, chains.clone());
+    c.bench_function(
+        &format!("qp_solve/default_scenario_all_{}_qps", qps.len()),
+        |b| {
+            b.iter(|| {
+                for d in &qps {
+                    black_box(solver.solve(d).iterations);
+                }
+            })
+        },
+    );
+    let (per_solve, [lo, mid, hi]) = tactile_grasp::bench::qp_replay_us(&qps, &chains, 5);
+    println!(
+        "qp_solve/default_scenario: median {per_solve:.1} us per solve, iterations {lo}-{hi} (median {mid})"
+    );
 }
 
 criterion_group!(benches, qp_tick);

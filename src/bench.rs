@@ -309,3 +309,89 @@ pub fn qp_tick_us(
     });
     (us, solve, status)
 }
+
+/// Wraps the `qp` controller and keeps a copy of every QP it solves (for replaying a real
+/// trial's QPs against the solver alone).
+struct QpRecorder {
+    inner: crate::refine::QpController,
+    data: Vec<crate::refine::QpData>,
+}
+
+impl crate::refine::Controller for QpRecorder {
+    fn name(&self) -> &'static str {
+        "qp"
+    }
+    fn rate_divisor(&self) -> usize {
+        self.inner.rate_divisor()
+    }
+    fn control(
+        &mut self,
+        input: &crate::refine::ControlInput,
+        delta: &mut [f64],
+    ) -> crate::refine::ControlOutput {
+        use crate::refine::{ControlStatus, QpStatus};
+        let out = self.inner.control(input, delta);
+        // Solved or failed in the solver; holds and refused (non-finite) inputs are not QPs.
+        match out.status {
+            ControlStatus::Solved | ControlStatus::AlmostSolved => {
+                self.data.push(self.inner.last_data().clone())
+            }
+            ControlStatus::Fallback(s) if s != QpStatus::NonFiniteInput => {
+                self.data.push(self.inner.last_data().clone())
+            }
+            _ => {}
+        }
+        out
+    }
+    fn reset(&mut self) {
+        self.inner.reset();
+    }
+}
+
+/// Every QP the `qp` controller solves in one run of the scenario at `path` (its own hand,
+/// setup and controller settings), with the joint chains of its hand.
+pub fn scenario_qps(path: &Path) -> Result<(Vec<crate::refine::QpData>, Vec<Vec<usize>>), String> {
+    let sc = crate::scenario::load(path).map_err(|e| e.to_string())?;
+    let hand = &sc.hand;
+    let setup = sc.spec.setup(hand).map_err(|e| e.to_string())?;
+    let trial = sc.spec.trial(hand).map_err(|e| e.to_string())?;
+    let pitches = crate::tactile::pad_pitches(hand);
+    let mut rec = QpRecorder {
+        inner: crate::refine::QpController::new(hand, &pitches, &sc.spec.controller.config()),
+        data: Vec::new(),
+    };
+    crate::runner::run_trial(hand, &setup, &trial, &mut rec).map_err(|e| e.to_string())?;
+    let chains = rec.inner.qp().chains().to_vec();
+    Ok((rec.data, chains))
+}
+
+/// Replays recorded QPs on one solver (as the controller uses it: one solver, updated in
+/// place), `rounds` times: median solve time, µs, and the smallest, median and largest
+/// iteration counts of the first round.
+pub fn qp_replay_us(
+    qps: &[crate::refine::QpData],
+    chains: &[Vec<usize>],
+    rounds: usize,
+) -> (f64, [u32; 3]) {
+    let n = qps.first().map_or(0, |d| d.g.len());
+    let mut solver = crate::refine::LocalQp::new(n, chains.to_vec());
+    let mut times = Vec::with_capacity(qps.len() * rounds);
+    let mut iterations = Vec::with_capacity(qps.len());
+    for round in 0..rounds {
+        for d in qps {
+            let t = Instant::now();
+            let it = black_box(solver.solve(d)).iterations;
+            times.push(t.elapsed().as_secs_f64() * 1e6);
+            if round == 0 {
+                iterations.push(it);
+            }
+        }
+    }
+    iterations.sort_unstable();
+    let at = |q: usize| iterations.get(q).copied().unwrap_or(0);
+    let k = iterations.len();
+    (
+        median(&mut times),
+        [at(0), at(k / 2), at(k.saturating_sub(1))],
+    )
+}

@@ -772,6 +772,16 @@ fn bench(quick: bool, no_scaling: bool, scenario: &std::path::Path) -> Result<bo
     );
     let (qp_nb, _, _) = qp_tick_us(&four, &mut w4, false, samples);
     row("QP tick without the balance band", qp_nb, String::new());
+    let (qps, chains) = scenario_qps(scenario).map_err(usage)?;
+    let (replay, [lo, mid, hi]) = qp_replay_us(&qps, &chains, if quick { 1 } else { 5 });
+    row(
+        &format!(
+            "Clarabel solve, the {} QPs of the default scenario",
+            qps.len()
+        ),
+        replay,
+        format!("iterations {lo}-{hi}, median {mid}"),
+    );
     let cl_ideal = closed_loop_step_us(&four, &cube, "qp", &Default::default(), samples);
     row(
         "closed-loop step (qp, ideal sensor), after a payload step",
