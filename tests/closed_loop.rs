@@ -93,3 +93,55 @@ fn a_trial_is_deterministic() {
         assert_eq!(x.min_true_margin.to_bits(), y.min_true_margin.to_bits());
     }
 }
+
+/// Regression, the long-hold defect: the qp controller kept squeezing a grasp its pushes
+/// no longer improved (two pads stuck at h ≈ −0.19 against the required −0.2) until the
+/// cube was ejected, 3.5 s after a +0.2 kg payload. The decision flow now stops refining
+/// when 0.3 s of refinement has not lowered the worst slip indicator by 0.01, and restarts
+/// only when it has risen by 0.05 or a contact is lost. The same trial with the stall
+/// detection off is the reference: it still loses the cube.
+#[test]
+fn qp_holds_a_payload_for_six_seconds_instead_of_squeezing_it_out() {
+    let hand = HandModel::load("assets/hands/four_finger/hand.toml").unwrap();
+    let setup = GraspSetup::four_finger_cube(&hand).unwrap();
+    let pitches = tactile_grasp::tactile::pad_pitches(&hand);
+    let cfg = TrialConfig {
+        duration: 6.0,
+        perturbations: vec![Perturbation::Payload {
+            time: 0.2,
+            mass: 0.2,
+        }],
+        ..Default::default()
+    };
+    let run = |stall_ticks: u32| {
+        let ctl = ControllerConfig {
+            stall_ticks,
+            ..Default::default()
+        };
+        let mut c = by_name("qp", &hand, &pitches, &ctl).unwrap();
+        let o = run_trial(&hand, &setup, &cfg, c.as_mut()).unwrap();
+        eprintln!(
+            "stall_ticks {stall_ticks}: held {} displacement {:.2} mm, statuses {:?}",
+            o.held,
+            o.max_slip * 1e3,
+            o.statuses
+        );
+        o
+    };
+    let with = run(ControllerConfig::default().stall_ticks);
+    assert!(with.held, "dropped with stall detection");
+    assert!(
+        with.max_slip <= 10e-3,
+        "displacement {:.2} mm",
+        with.max_slip * 1e3
+    );
+    // Refinement really stopped for long stretches: most ticks hold.
+    let holds = with
+        .statuses
+        .get(&ControlStatus::Hold)
+        .copied()
+        .unwrap_or(0);
+    assert!(holds > 300, "hold ticks {holds} of 600");
+    let without = run(0);
+    assert!(!without.held, "the reference (no stall detection) held");
+}

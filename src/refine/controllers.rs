@@ -48,6 +48,15 @@ pub struct ControllerConfig {
     /// Learn each pad's grip stiffness online from the force change after each push
     /// (default true); otherwise use the servo model only.
     pub learn_stiffness: bool,
+    /// Stall detection (the lesson's "or a maximum number of iterations"): refinement stops
+    /// when the worst planned pad's h has not come down by `stall_progress` over this many
+    /// ticks (default 30: 0.3 s at 100 Hz; 0 turns it off) ...
+    pub stall_ticks: u32,
+    /// ... see `stall_ticks` (default 0.01) ...
+    pub stall_progress: f64,
+    /// ... and after a stall it restarts only when that h has risen by this much above its
+    /// level at the stall, or a planned pad lost contact (default 0.05).
+    pub rearm_margin: f64,
 }
 
 impl Default for ControllerConfig {
@@ -68,6 +77,9 @@ impl Default for ControllerConfig {
             balance_tolerance: 0.02,
             max_dh: 0.05,
             learn_stiffness: true,
+            stall_ticks: 30,
+            stall_progress: 0.01,
+            rearm_margin: 0.05,
         }
     }
 }
@@ -110,6 +122,8 @@ impl ControllerConfig {
         nonneg(self.slack_weights.1, "slack_weights")?;
         nonneg(self.balance_tolerance, "balance_tolerance")?;
         pos(self.max_dh, "max_dh")?;
+        nonneg(self.stall_progress, "stall_progress")?;
+        nonneg(self.rearm_margin, "rearm_margin")?;
         Ok(())
     }
 }
@@ -125,6 +139,12 @@ pub struct Decision {
     pub armed: u64,
     /// Times it converged.
     pub converged: u64,
+    /// Times it stalled (see [`ControllerConfig::stall_ticks`]).
+    pub stalled: u64,
+    /// The worst h when it last stalled, until it restarts.
+    stall_level: Option<f64>,
+    /// The worst h at the start of the current progress window, and the window's ticks.
+    window: Option<(f64, u32)>,
 }
 
 impl Decision {
@@ -138,7 +158,9 @@ impl Decision {
         last_dq: f64,
     ) -> bool {
         let mut trigger = false;
+        let mut lost = false;
         let mut all_safe = true;
+        let mut worst = f64::NEG_INFINITY;
         for p in 0..input.contacts.len() {
             let Some(_) = input.plan.c_des[p] else {
                 continue;
@@ -146,8 +168,10 @@ impl Decision {
             let e = &input.contacts[p];
             if !e.in_contact {
                 trigger = true;
+                lost = true;
                 continue;
             }
+            worst = worst.max(e.h);
             if e.h > -cfg.trigger {
                 trigger = true;
             }
@@ -158,10 +182,19 @@ impl Decision {
                 trigger = true;
             }
         }
+        // After a stall, only a clearly worse margin or a lost contact restarts refinement.
+        if let Some(level) = self.stall_level
+            && !lost
+            && worst <= level + cfg.rearm_margin
+        {
+            trigger = false;
+        }
         if !self.refining && trigger {
             self.refining = true;
             self.armed += 1;
             self.last_cost = None;
+            self.stall_level = None;
+            self.window = None;
         } else if self.refining {
             let dj = self
                 .last_cost
@@ -170,6 +203,19 @@ impl Decision {
             if dj < cfg.converge_dj && last_dq < cfg.converge_dq && all_safe {
                 self.refining = false;
                 self.converged += 1;
+            } else if cfg.stall_ticks > 0 && worst.is_finite() {
+                let (start, ticks) = self.window.get_or_insert((worst, 0));
+                *ticks += 1;
+                if *ticks >= cfg.stall_ticks {
+                    if worst > *start - cfg.stall_progress {
+                        self.refining = false;
+                        self.stalled += 1;
+                        self.stall_level = Some(worst);
+                        self.window = None;
+                    } else {
+                        self.window = Some((worst, 0));
+                    }
+                }
             }
         }
         self.last_cost = Some(model.cost);

@@ -275,6 +275,14 @@ pub struct ControllerSpec {
     pub grip_step: Option<f64>,
     /// Balance band on/off (default on).
     pub balance: Option<bool>,
+    /// Stall detection window of the decision flow, control ticks (default 30: 0.3 s at
+    /// 100 Hz; 0 turns it off).
+    pub stall_ticks: Option<u32>,
+    /// Progress of the worst slip indicator a window must make (default 0.01).
+    pub stall_progress: Option<f64>,
+    /// Rise of the worst slip indicator above its stall level that restarts refinement
+    /// (default 0.05).
+    pub rearm_margin: Option<f64>,
 }
 
 fn d_ctrl() -> String {
@@ -296,6 +304,9 @@ impl Default for ControllerSpec {
             step_size: None,
             grip_step: None,
             balance: None,
+            stall_ticks: None,
+            stall_progress: None,
+            rearm_margin: None,
         }
     }
 }
@@ -336,6 +347,15 @@ impl ControllerSpec {
         }
         if let Some(v) = self.balance {
             c.balance = v;
+        }
+        if let Some(v) = self.stall_ticks {
+            c.stall_ticks = v;
+        }
+        if let Some(v) = self.stall_progress {
+            c.stall_progress = v;
+        }
+        if let Some(v) = self.rearm_margin {
+            c.rearm_margin = v;
         }
         c
     }
