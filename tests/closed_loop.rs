@@ -10,18 +10,23 @@ use tactile_grasp::refine::{ControlStatus, ControllerConfig, by_name};
 use tactile_grasp::runner::{Perturbation, TrialConfig, TrialOutcome, run_trial};
 
 fn trial(name: &str) -> TrialOutcome {
+    trial_with(name, 2.0, &ControllerConfig::default())
+}
+
+/// The payload-step trial under controller `name` with settings `ctl`, `duration` s long.
+fn trial_with(name: &str, duration: f64, ctl: &ControllerConfig) -> TrialOutcome {
     let hand = HandModel::load("assets/hands/four_finger/hand.toml").unwrap();
     let setup = GraspSetup::four_finger_cube(&hand).unwrap();
     let pitches = tactile_grasp::tactile::pad_pitches(&hand);
     let cfg = TrialConfig {
-        duration: 2.0,
+        duration,
         perturbations: vec![Perturbation::Payload {
             time: 0.2,
             mass: 0.2,
         }],
         ..Default::default()
     };
-    let mut c = by_name(name, &hand, &pitches, &ControllerConfig::default()).unwrap();
+    let mut c = by_name(name, &hand, &pitches, ctl).unwrap();
     let o = run_trial(&hand, &setup, &cfg, c.as_mut()).unwrap();
     eprintln!(
         "{name}: held {} displacement {:.2} mm contact slip {:.2} mm margin recovered at {:?} statuses {:?}",
@@ -102,31 +107,12 @@ fn a_trial_is_deterministic() {
 /// detection off is the reference: it still loses the cube.
 #[test]
 fn qp_holds_a_payload_for_six_seconds_instead_of_squeezing_it_out() {
-    let hand = HandModel::load("assets/hands/four_finger/hand.toml").unwrap();
-    let setup = GraspSetup::four_finger_cube(&hand).unwrap();
-    let pitches = tactile_grasp::tactile::pad_pitches(&hand);
-    let cfg = TrialConfig {
-        duration: 6.0,
-        perturbations: vec![Perturbation::Payload {
-            time: 0.2,
-            mass: 0.2,
-        }],
-        ..Default::default()
-    };
     let run = |stall_ticks: u32| {
         let ctl = ControllerConfig {
             stall_ticks,
             ..Default::default()
         };
-        let mut c = by_name("qp", &hand, &pitches, &ctl).unwrap();
-        let o = run_trial(&hand, &setup, &cfg, c.as_mut()).unwrap();
-        eprintln!(
-            "stall_ticks {stall_ticks}: held {} displacement {:.2} mm, statuses {:?}",
-            o.held,
-            o.max_slip * 1e3,
-            o.statuses
-        );
-        o
+        trial_with("qp", 6.0, &ctl)
     };
     let with = run(ControllerConfig::default().stall_ticks);
     assert!(with.held, "dropped with stall detection");
