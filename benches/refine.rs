@@ -58,16 +58,14 @@ fn qp_tick(c: &mut Criterion) {
     let (qps, chains) =
         tactile_grasp::bench::scenario_qps(std::path::Path::new("scenarios/slip.toml")).unwrap();
     let mut solver = tactile_grasp::refine::LocalQp::new(n, chains.clone());
-    c.bench_function(
-        &format!("qp_solve/default_scenario_all_{}_qps", qps.len()),
-        |b| {
-            b.iter(|| {
-                for d in &qps {
-                    black_box(solver.solve(d).iterations);
-                }
-            })
-        },
-    );
+    println!("qp_solve/default_scenario: {} QPs per iteration", qps.len());
+    c.bench_function("qp_solve/default_scenario_all_qps", |b| {
+        b.iter(|| {
+            for d in &qps {
+                black_box(solver.solve(d).iterations);
+            }
+        })
+    });
     let (per_solve, [lo, mid, hi]) = tactile_grasp::bench::qp_replay_us(&qps, &chains, 5);
     println!(
         "qp_solve/default_scenario: median {per_solve:.1} us per solve, iterations {lo}-{hi} (median {mid})"
