@@ -12,7 +12,7 @@ fn fk_and_jacobians(c: &mut Criterion) {
     for (name, path) in [
         ("four_finger", "assets/hands/four_finger/hand.toml"),
         ("three_finger", "assets/hands/three_finger/hand.toml"),
-        ("allegro", "tests/fixtures/allegro/hand.toml"),
+        ("allegro", "assets/hands/allegro/hand.toml"),
     ] {
         let hand = HandModel::load(path).unwrap();
         let kin = Kinematics::new(&hand);

@@ -26,7 +26,7 @@ const WORLDS: [(&str, &str, SetupFn, f64); 3] = [
     ),
     (
         "allegro_sphere",
-        "tests/fixtures/allegro/hand.toml",
+        "assets/hands/allegro/hand.toml",
         GraspSetup::allegro_sphere,
         0.6,
     ),

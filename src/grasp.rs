@@ -222,7 +222,7 @@ impl GraspSetup {
     }
 
     /// The Allegro right hand pinching a 6 cm, 50 g sphere between thumb, index and middle:
-    /// palm facing down (hand x down), contact pose `pinch_sphere60` of the test fixture
+    /// palm facing down (hand x down), contact pose `pinch_sphere60` of `assets/hands/allegro/hand.toml`
     /// squeezed 20 mm along the pad normals of pads 0, 1 and 3.
     pub fn allegro_sphere(hand: &HandModel) -> Option<Self> {
         use crate::sim::ObjectShape;

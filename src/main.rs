@@ -26,8 +26,8 @@ enum Setup {
     FourFingerCube,
     /// The three-finger hand pinching a 6 cm, 80 g sphere.
     ThreeFingerSphere,
-    /// The Allegro hand pinching a 6 cm, 50 g sphere (needs --hand: an Allegro hand.toml
-    /// with a `pinch_sphere60` pose, e.g. tests/fixtures/allegro/hand.toml).
+    /// The Allegro right hand (assets/hands/allegro) pinching a 6 cm, 50 g sphere (another
+    /// Allegro hand.toml with a `pinch_sphere60` pose may be given with --hand).
     AllegroSphere,
 }
 
@@ -179,7 +179,7 @@ enum Command {
     /// Examples:
     ///   tactile-grasp hold
     ///   tactile-grasp hold --mass 0.3 --friction 0.5
-    ///   tactile-grasp hold --setup allegro-sphere --hand tests/fixtures/allegro/hand.toml
+    ///   tactile-grasp hold --setup allegro-sphere
     #[command(verbatim_doc_comment)]
     Hold {
         /// Which grasp.
@@ -200,9 +200,15 @@ enum Command {
         /// Physics time step, s.
         #[arg(long, default_value_t = 0.001)]
         dt: f64,
-        /// Solver iterations per step.
-        #[arg(long, default_value_t = 4)]
-        solver_iterations: usize,
+        /// Solver iterations (substeps) per step [default: the world's].
+        #[arg(long)]
+        solver_iterations: Option<usize>,
+        /// Inner PGS iterations per substep [default: the world's].
+        #[arg(long)]
+        pgs_iterations: Option<usize>,
+        /// Solve friction in the position-correction pass too.
+        #[arg(long)]
+        friction_in_bias_pass: bool,
     },
     /// Compare controllers on one payload-step trial of the four-finger hand and the cube.
     ///
@@ -708,20 +714,16 @@ fn bench(quick: bool, no_scaling: bool, scenario: &std::path::Path) -> Result<bo
         phys4,
         format!("{:.0} steps/s", 1e6 / phys4),
     );
-    match HandModel::load("tests/fixtures/allegro/hand.toml") {
-        Ok(allegro) => {
-            let s = GraspSetup::allegro_sphere(&allegro)
-                .ok_or_else(|| CliError::Usage("allegro: pose pinch_sphere60 missing".into()))?;
-            let mut w = held(&allegro, &s).map_err(usage)?;
-            let us = physics_step_us(&mut w, samples);
-            row(
-                "Allegro (16 DOF), 6 cm sphere",
-                us,
-                format!("{:.0} steps/s", 1e6 / us),
-            );
-        }
-        Err(e) => println!("Allegro skipped: {e}"),
-    }
+    let allegro = HandModel::load("assets/hands/allegro/hand.toml")?;
+    let s = GraspSetup::allegro_sphere(&allegro)
+        .ok_or_else(|| CliError::Usage("allegro: pose pinch_sphere60 missing".into()))?;
+    let mut w = held(&allegro, &s).map_err(usage)?;
+    let us = physics_step_us(&mut w, samples);
+    row(
+        "Allegro (16 DOF), 6 cm sphere",
+        us,
+        format!("{:.0} steps/s", 1e6 / us),
+    );
     let mut w3 = held(&three, &sphere).map_err(usage)?;
     let us = physics_step_us(&mut w3, samples);
     row(
@@ -978,16 +980,14 @@ fn run(cli: Cli) -> Result<bool, CliError> {
             hold_time,
             dt,
             solver_iterations,
+            pgs_iterations,
+            friction_in_bias_pass,
         } => {
             let path = match (hand, setup) {
                 (Some(p), _) => p,
                 (None, Setup::FourFingerCube) => "assets/hands/four_finger/hand.toml".into(),
                 (None, Setup::ThreeFingerSphere) => "assets/hands/three_finger/hand.toml".into(),
-                (None, Setup::AllegroSphere) => {
-                    return Err(CliError::Usage(
-                        "--setup allegro-sphere needs --hand (e.g. tests/fixtures/allegro/hand.toml)".into(),
-                    ));
-                }
+                (None, Setup::AllegroSphere) => "assets/hands/allegro/hand.toml".into(),
             };
             let model = HandModel::load(&path)?;
             for w in &model.warnings {
@@ -1019,10 +1019,13 @@ fn run(cli: Cli) -> Result<bool, CliError> {
                     "--hold-time: expected a time in (0, 3600] s, got {hold_time}"
                 )));
             }
+            let d = WorldConfig::default();
             let config = WorldConfig {
                 dt,
-                solver_iterations,
-                ..Default::default()
+                solver_iterations: solver_iterations.unwrap_or(d.solver_iterations),
+                pgs_iterations: pgs_iterations.unwrap_or(d.pgs_iterations),
+                friction_in_bias_pass,
+                ..d
             };
             let test = HoldTest {
                 hold_time,

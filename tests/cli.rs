@@ -26,7 +26,14 @@ fn bad_values_and_files_exit_2_with_one_line() {
         vec!["hold", "--dt", "0"],
         vec!["hold", "--hold-time", "0"],
         vec!["hold", "--hand", "no/such/hand.toml"],
-        vec!["hold", "--setup", "allegro-sphere"],
+        // The four-finger hand has no pinch_sphere60 pose.
+        vec![
+            "hold",
+            "--setup",
+            "allegro-sphere",
+            "--hand",
+            "assets/hands/four_finger/hand.toml",
+        ],
         vec!["hold", "--solver-iterations", "0"],
     ] {
         let (code, out, err) = tg(&args);

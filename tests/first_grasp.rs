@@ -63,7 +63,7 @@ fn allegro_hand_holds_a_6cm_sphere_in_a_three_finger_pinch_for_5s() {
     // Thumb against index and middle; contact configuration found offline by a search on
     // the kinematics (see the fixture), then squeezed 20 mm along the pad normals.
     let (r, mg) = hold(
-        "tests/fixtures/allegro/hand.toml",
+        "assets/hands/allegro/hand.toml",
         GraspSetup::allegro_sphere,
         0.6,
     );

@@ -8,7 +8,7 @@ use tactile_grasp::sim::{HandPlacement, World, WorldConfig};
 const HANDS: [&str; 3] = [
     "assets/hands/four_finger/hand.toml",
     "assets/hands/three_finger/hand.toml",
-    "tests/fixtures/allegro/hand.toml",
+    "assets/hands/allegro/hand.toml",
 ];
 
 fn random_q(hand: &HandModel, rng: &mut StdRng) -> Vec<f64> {

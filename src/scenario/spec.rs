@@ -38,8 +38,12 @@ pub struct WorldSpec {
     pub dt: f64,
     /// Gravity, m/s² (default `[0, 0, -9.81]`).
     pub gravity: [f64; 3],
-    /// Solver iterations per step (default 4).
+    /// Solver iterations (substeps) per step (default 4).
     pub solver_iterations: usize,
+    /// Inner PGS iterations per substep (default 1).
+    pub pgs_iterations: usize,
+    /// Friction in the position-correction pass too (default false).
+    pub friction_in_bias_pass: bool,
     /// Friction of the hand's surfaces (default 1.0; a contact uses min(hand, object)).
     pub hand_friction: f64,
 }
@@ -51,6 +55,8 @@ impl Default for WorldSpec {
             dt: w.dt,
             gravity: w.gravity,
             solver_iterations: w.solver_iterations,
+            pgs_iterations: w.pgs_iterations,
+            friction_in_bias_pass: w.friction_in_bias_pass,
             hand_friction: w.hand_friction,
         }
     }
@@ -745,6 +751,12 @@ impl Scenario {
                 format!("expected 1..=1000, got {}", w.solver_iterations),
             );
         }
+        if w.pgs_iterations == 0 || w.pgs_iterations > 1000 {
+            return err(
+                &["world", "pgs_iterations"],
+                format!("expected 1..=1000, got {}", w.pgs_iterations),
+            );
+        }
         if !nonneg(w.hand_friction) {
             return err(
                 &["world", "hand_friction"],
@@ -1337,6 +1349,8 @@ impl Scenario {
                 dt: w.dt,
                 gravity: w.gravity,
                 solver_iterations: w.solver_iterations,
+                pgs_iterations: w.pgs_iterations,
+                friction_in_bias_pass: w.friction_in_bias_pass,
                 hand_friction: w.hand_friction,
                 ..Default::default()
             },

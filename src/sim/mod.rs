@@ -30,8 +30,16 @@ pub struct WorldConfig {
     pub dt: f64,
     /// Gravity in the world frame, m/s² (default `[0, 0, -9.81]`).
     pub gravity: [f64; 3],
-    /// Solver iterations (substeps) per step (default 4).
+    /// Solver iterations (substeps) per step (Rapier's `num_solver_iterations`, default 4).
     pub solver_iterations: usize,
+    /// Projected Gauss-Seidel iterations inside each substep (Rapier's
+    /// `num_internal_pgs_iterations`, default 1). More inner iterations converge the
+    /// contact and joint impulses further, which stops a held object creeping under a
+    /// constant load.
+    pub pgs_iterations: usize,
+    /// Solve friction in the position-correction (bias) pass too (Rapier's
+    /// `friction_in_bias_pass`, default false).
+    pub friction_in_bias_pass: bool,
     /// Coulomb friction (one friction constraint per contact point) instead of Rapier's
     /// simplified model (default true; the simplified model leaves per-point tangent
     /// impulses at zero, so tangential ground truth would be lost).
@@ -54,6 +62,8 @@ impl Default for WorldConfig {
             dt: 0.001,
             gravity: [0.0, 0.0, -9.81],
             solver_iterations: 4,
+            pgs_iterations: 1,
+            friction_in_bias_pass: false,
             coulomb_friction: true,
             contact_recycling: false,
             length_unit: 1.0,
@@ -243,6 +253,12 @@ impl WorldConfig {
                 msg: format!("expected 1..=1000, got {}", self.solver_iterations),
             });
         }
+        if self.pgs_iterations == 0 || self.pgs_iterations > 1000 {
+            return Err(SimError::Config {
+                field: "pgs_iterations",
+                msg: format!("expected 1..=1000, got {}", self.pgs_iterations),
+            });
+        }
         if let Some(g) = &self.ground
             && !(g.height.is_finite() && g.friction.is_finite() && g.friction >= 0.0)
         {
@@ -310,6 +326,8 @@ impl World {
         let ip = &mut pw.integration_parameters;
         ip.dt = config.dt as f32;
         ip.num_solver_iterations = config.solver_iterations;
+        ip.num_internal_pgs_iterations = config.pgs_iterations;
+        ip.friction_in_bias_pass = config.friction_in_bias_pass;
         ip.friction_model = if config.coulomb_friction {
             FrictionModel::Coulomb
         } else {
