@@ -1,6 +1,8 @@
 //! Physics step of the held-object worlds (issue 2 figures).
 //!
-//! `cargo bench --bench physics`: per-step time, and 5000-step runs (steps/s = 5000 / time).
+//! `cargo bench --bench physics`: per-step time, and 5000-step runs (steps/s = 5000 / time);
+//! `physics_solver/<world>/<substeps>x<pgs>` times the solver settings tried against creep
+//! (issue 12) in one run, so their cost ratios come from the same machine state.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
@@ -33,11 +35,40 @@ const WORLDS: [(&str, &str, SetupFn, f64); 3] = [
 ];
 
 fn held(path: &str, setup: SetupFn, close: f64) -> World {
+    held_with(path, setup, close, &WorldConfig::default())
+}
+
+fn held_with(path: &str, setup: SetupFn, close: f64, cfg: &WorldConfig) -> World {
     let hand = HandModel::load(path).unwrap();
     let s = setup(&hand).unwrap();
-    s.held_world(&WorldConfig::default(), &hand, close)
-        .unwrap()
-        .0
+    s.held_world(cfg, &hand, close).unwrap().0
+}
+
+/// (substeps, inner PGS iterations, friction in the bias pass): the old default first.
+const SOLVER_SETTINGS: [(usize, usize, bool); 5] = [
+    (4, 1, false),
+    (4, 1, true),
+    (4, 2, false),
+    (2, 2, false),
+    (1, 4, false),
+];
+
+fn solver_settings(c: &mut Criterion) {
+    let mut g = c.benchmark_group("physics_solver");
+    for (name, path, setup, close) in WORLDS {
+        for (substeps, pgs, bias) in SOLVER_SETTINGS {
+            let cfg = WorldConfig {
+                solver_iterations: substeps,
+                pgs_iterations: pgs,
+                friction_in_bias_pass: bias,
+                ..Default::default()
+            };
+            let mut world = held_with(path, setup, close, &cfg);
+            let id = format!("{name}/{substeps}x{pgs}{}", if bias { "_bias" } else { "" });
+            g.bench_function(id, |b| b.iter(|| black_box(world.step())));
+        }
+    }
+    g.finish();
 }
 
 fn step(c: &mut Criterion) {
@@ -69,5 +100,5 @@ fn run_5000(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, step, run_5000);
+criterion_group!(benches, step, run_5000, solver_settings);
 criterion_main!(benches);

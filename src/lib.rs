@@ -22,6 +22,7 @@ pub mod grasp;
 pub mod metrics;
 pub mod model;
 pub mod montecarlo;
+pub mod outcome;
 pub mod plots;
 pub mod probe;
 pub mod refine;

@@ -313,8 +313,8 @@ fn compare(payload: f64, duration: f64, controllers: &[String]) -> Result<bool, 
     };
     println!("payload +{payload} kg at 0.2 s on the 0.1 kg cube, {duration} s");
     println!(
-        "{:<10} {:>5} {:>14} {:>17} {:>12}  statuses",
-        "controller", "held", "max slip (mm)", "control (us/tick)", "ctl/physics"
+        "{:<10} {:>8} {:>14} {:>17} {:>12}  statuses",
+        "controller", "outcome", "max slip (mm)", "control (us/tick)", "ctl/physics"
     );
     let mut all = true;
     for name in controllers {
@@ -327,9 +327,9 @@ fn compare(payload: f64, duration: f64, controllers: &[String]) -> Result<bool, 
             .map(|(k, v)| format!("{}={v}", k.name()))
             .collect();
         println!(
-            "{:<10} {:>5} {:>14.2} {:>17.1} {:>11.1}%  {}",
+            "{:<10} {:>8} {:>14.2} {:>17.1} {:>11.1}%  {}",
             name,
-            if o.held { "yes" } else { "no" },
+            o.outcome.name(),
             o.max_slip * 1e3,
             o.control_time / o.ticks.len().max(1) as f64 * 1e6,
             100.0 * o.control_time / o.physics_time.max(1e-12),
@@ -390,13 +390,18 @@ fn scenario(
         outcome.controller,
         sc.spec.duration,
         sc.spec.seed,
-        if outcome.held { "held" } else { "not held" }
+        outcome.outcome.name()
     );
     println!(
-        "  displacement {:.2} mm (final {:.2}), sliding at the pads {:.2} mm, true margin back above zero: {}",
+        "  {} pads in contact at the end, {} unsensed contacts (at most {:.2} N on links or off the pads)",
+        outcome.pads_in_contact, outcome.unsensed_contacts, outcome.max_unsensed_force
+    );
+    println!(
+        "  displacement {:.2} mm (final {:.2}): sliding at the pads {:.2} mm, fingertips moved {:.2} mm; true margin back above zero: {}",
         outcome.max_slip * 1e3,
         outcome.final_slip * 1e3,
         outcome.contact_slip * 1e3,
+        outcome.finger_displacement * 1e3,
         if outcome.margin_recovered_at.is_empty() {
             "no perturbation".to_string()
         } else {

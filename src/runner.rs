@@ -9,6 +9,7 @@ use crate::estimate::{ContactEstimate, EstimatorConfig, Perception};
 use crate::grasp::{GraspSetup, HoldTest};
 use crate::metrics::{EstimationError, SlipConfusion};
 use crate::model::HandModel;
+use crate::outcome::{EndState, GraspOutcome, OutcomeConfig, SlipTracker};
 use crate::refine::{ControlInput, ControlStatus, Controller, GraspPlan};
 use crate::sim::{GroundTruth, SimError, StepStatus, World, WorldConfig};
 use crate::tactile::{SensorModel, TactileSystem};
@@ -170,9 +171,8 @@ pub struct TrialConfig {
     pub duration: f64,
     /// The timeline.
     pub perturbations: Vec<Perturbation>,
-    /// The object counts as dropped when it has moved this far from where the plan had it
-    /// (in the palm frame), m (default 0.05).
-    pub drop_distance: f64,
+    /// How the outcome is judged (held, lost, dropped; true slip).
+    pub outcome: OutcomeConfig,
     /// Keep every control tick's pressure readings in [`TrialOutcome::taxels`] (default
     /// false).
     pub record_taxels: bool,
@@ -191,7 +191,7 @@ impl Default for TrialConfig {
             closing: HoldTest::default(),
             duration: 2.0,
             perturbations: Vec::new(),
-            drop_distance: 0.05,
+            outcome: OutcomeConfig::default(),
             record_taxels: false,
             extra_objects: Vec::new(),
         }
@@ -223,18 +223,32 @@ pub struct TickRecord {
 pub struct TrialOutcome {
     /// The controller's name.
     pub controller: String,
-    /// Not dropped and not diverged.
+    /// What happened to the object (see [`crate::outcome`]).
+    pub outcome: GraspOutcome,
+    /// `outcome == Held`: enough pads in true contact at the end and the object within
+    /// `held_within` of where the plan had it.
     pub held: bool,
-    /// The object left the hand (moved more than `drop_distance`).
+    /// `outcome == Dropped`: nothing of the hand touches the object at the end.
     pub dropped: bool,
-    /// The physics diverged.
+    /// `outcome == Diverged`.
     pub diverged: bool,
-    /// Largest object displacement in the palm frame during the main phase, m (contact
-    /// slip plus the hand's own compliance: servo-held fingers deflect under load).
+    /// Pads in true contact with the object at the end.
+    pub pads_in_contact: usize,
+    /// Hand contacts on the object that no pad senses, at the end (solver points).
+    pub unsensed_contacts: usize,
+    /// Largest total normal force of unsensed hand contacts on the object during the main
+    /// phase, N.
+    pub max_unsensed_force: f64,
+    /// Largest object displacement in the palm frame during the main phase, m: sliding at
+    /// the pads plus the fingers' own compliance.
     pub max_slip: f64,
-    /// Largest sliding distance accumulated at one pad during the main phase, m: the
-    /// integral of the true tangential slip speed at its contact (slip proper).
+    /// Largest sliding distance of one pad during the main phase, m: its true relative
+    /// tangential speed integrated over its sliding intervals only (slip proper).
     pub contact_slip: f64,
+    /// Largest displacement of the fingertips in the palm frame during the main phase, m:
+    /// the mean over the planned pads of each pad origin's distance from where it was at
+    /// t = 0 (the fingers' compliance and the controller's moves, not sliding).
+    pub finger_displacement: f64,
     /// Final displacement, m.
     pub final_slip: f64,
     /// Per perturbation: the earliest time at or after it from which the minimum true
@@ -329,7 +343,10 @@ pub struct Trial<'a> {
     mean: Vec<ContactEstimate>,
     errors: Vec<EstimationError>,
     applied: Vec<bool>,
-    sliding: Vec<f64>,
+    slip: Vec<SlipTracker>,
+    pads0: Vec<Vector3<f64>>,
+    finger_displacement: f64,
+    max_unsensed_force: f64,
     ticks: Vec<TickRecord>,
     tick_estimates: Vec<ContactEstimate>,
     tick_errors: Vec<EstimationError>,
@@ -337,7 +354,7 @@ pub struct Trial<'a> {
     confusion: SlipConfusion,
     max_slip: f64,
     final_slip: f64,
-    dropped: bool,
+    gone: bool,
     diverged: bool,
     taxels: Vec<f32>,
     max_taxels: usize,
@@ -450,9 +467,11 @@ impl<'a> Trial<'a> {
             world.read_joint_positions(&mut q);
             perception.update(&q, tactile.readings());
         }
+        cfg.outcome.validate()?;
         let plan = GraspPlan::from_estimates(perception.estimates());
         let palm0 = world.palm_pose();
         let obj0 = palm0.inverse() * world.object_pose(obj);
+        let pads0 = pad_origins(hand, &world);
         let rate = controller.rate_divisor().max(1) as u64;
         let n_main = steps(cfg.duration);
         let targets: Vec<f64> = world.joint_targets().to_vec();
@@ -501,7 +520,10 @@ impl<'a> Trial<'a> {
             mean: vec![ContactEstimate::default(); pads],
             errors: vec![EstimationError::default(); pads],
             applied: vec![false; cfg.perturbations.len()],
-            sliding: vec![0.0; pads],
+            slip: vec![SlipTracker::default(); pads],
+            pads0,
+            finger_displacement: 0.0,
+            max_unsensed_force: 0.0,
             ticks: Vec::with_capacity(n_ticks),
             tick_estimates: Vec::with_capacity(n_ticks * pads),
             tick_errors: Vec::with_capacity(n_ticks * pads),
@@ -509,7 +531,7 @@ impl<'a> Trial<'a> {
             confusion: SlipConfusion::default(),
             max_slip: 0.0,
             final_slip: 0.0,
-            dropped: false,
+            gone: false,
             diverged,
             taxels: if cfg.record_taxels {
                 Vec::with_capacity(n_ticks * pads * max_taxels)
@@ -526,10 +548,10 @@ impl<'a> Trial<'a> {
         })
     }
 
-    /// Whether the trial is over (its duration reached, the object dropped, or the physics
+    /// Whether the trial is over (its duration reached, the object gone beyond `stop_distance`, or the physics
     /// diverged).
     pub fn is_over(&self) -> bool {
-        self.diverged || self.dropped || self.i >= self.n_main
+        self.diverged || self.gone || self.i >= self.n_main
     }
 
     /// The plan recorded at the end of the closing phase.
@@ -631,10 +653,9 @@ impl<'a> Trial<'a> {
             return Ok(false);
         }
         world.ground_truth_into(&mut self.truth);
-        for (s, pc) in self.sliding.iter_mut().zip(&self.truth.pads) {
-            if pc.in_contact && pc.contact.normal_force > 0.0 {
-                *s += pc.contact.slip_velocity.norm() * dt;
-            }
+        for (s, pc) in self.slip.iter_mut().zip(&self.truth.pads) {
+            let touching = pc.in_contact && pc.contact.normal_force > 0.0;
+            s.step(&self.cfg.outcome, touching, &pc.contact.slip_velocity, dt);
         }
         self.tactile.step(world, &self.truth);
         world.read_joint_positions(&mut self.q);
@@ -648,8 +669,8 @@ impl<'a> Trial<'a> {
         self.max_slip = self.max_slip.max(slip);
         self.final_slip = slip;
         self.sense_time += t1.elapsed().as_secs_f64();
-        if slip > self.cfg.drop_distance {
-            self.dropped = true;
+        if slip > self.cfg.outcome.stop_distance {
+            self.gone = true;
             return Ok(false);
         }
         if (i + 1) % self.rate != 0 {
@@ -683,8 +704,23 @@ impl<'a> Trial<'a> {
         world.set_joint_targets(&self.targets)?;
         self.targets.copy_from_slice(world.joint_targets());
         let mut min_true_margin = f64::INFINITY;
+        let unsensed = self.truth.unsensed_on(self.obj).normal_force;
+        self.max_unsensed_force = self.max_unsensed_force.max(unsensed);
+        let mut moved = 0.0;
+        let mut planned = 0;
+        for (p, pad) in self.hand.pads.iter().enumerate() {
+            if self.plan.c_des[p].is_some() {
+                let now = palm.inverse() * (world.body_pose(pad.body) * pad.pose_in_body);
+                moved += (now.translation.vector - self.pads0[p]).norm();
+                planned += 1;
+            }
+        }
+        if planned > 0 {
+            self.finger_displacement = self.finger_displacement.max(moved / planned as f64);
+        }
         for p in 0..self.mean.len() {
-            let e = EstimationError::of(&self.mean[p], &self.truth.pads[p], &palm);
+            let mut e = EstimationError::of(&self.mean[p], &self.truth.pads[p], &palm);
+            e.true_slip = self.slip[p].take_period();
             self.confusion.add(&e);
             if self.plan.c_des[p].is_some() && self.truth.pads[p].in_contact {
                 min_true_margin = min_true_margin.min(e.true_gamma);
@@ -720,6 +756,19 @@ impl<'a> Trial<'a> {
 
     /// Scores the trial.
     pub fn finish(self) -> TrialOutcome {
+        let mut mask = 0u64;
+        for (o, c) in &self.truth.points {
+            if *o == self.obj && c.normal_force() > 0.0 {
+                mask |= c.pads;
+            }
+        }
+        let end = EndState {
+            diverged: self.diverged,
+            pads_in_contact: mask.count_ones() as usize,
+            unsensed_contacts: self.truth.unsensed_on(self.obj).count,
+            displacement: self.final_slip,
+        };
+        let outcome = self.cfg.outcome.classify(&end);
         let recovered = self
             .perturb_times
             .iter()
@@ -728,11 +777,16 @@ impl<'a> Trial<'a> {
         let pads = self.hand.pads.len();
         TrialOutcome {
             controller: self.controller.name().to_string(),
-            held: !self.dropped && !self.diverged,
-            dropped: self.dropped,
-            diverged: self.diverged,
+            outcome,
+            held: outcome == GraspOutcome::Held,
+            dropped: outcome == GraspOutcome::Dropped,
+            diverged: outcome == GraspOutcome::Diverged,
+            pads_in_contact: end.pads_in_contact,
+            unsensed_contacts: end.unsensed_contacts,
+            max_unsensed_force: self.max_unsensed_force,
             max_slip: self.max_slip,
-            contact_slip: self.sliding.iter().copied().fold(0.0, f64::max),
+            contact_slip: self.slip.iter().map(|s| s.distance).fold(0.0, f64::max),
+            finger_displacement: self.finger_displacement,
             final_slip: self.final_slip,
             margin_recovered_at: recovered,
             statuses: self.statuses,
@@ -757,6 +811,19 @@ impl<'a> Trial<'a> {
                 .collect(),
         }
     }
+}
+
+/// Every pad origin in the palm frame, m.
+fn pad_origins(hand: &HandModel, world: &World) -> Vec<Vector3<f64>> {
+    let palm_inv = world.palm_pose().inverse();
+    hand.pads
+        .iter()
+        .map(|p| {
+            (palm_inv * (world.body_pose(p.body) * p.pose_in_body))
+                .translation
+                .vector
+        })
+        .collect()
 }
 
 /// The earliest tick time ≥ `tp` from which the minimum true margin stays > 0 for

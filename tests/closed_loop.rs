@@ -6,19 +6,33 @@
 
 use tactile_grasp::grasp::GraspSetup;
 use tactile_grasp::model::HandModel;
+use tactile_grasp::outcome::GraspOutcome;
 use tactile_grasp::refine::{ControlStatus, ControllerConfig, by_name};
 use tactile_grasp::runner::{Perturbation, TrialConfig, TrialOutcome, run_trial};
+use tactile_grasp::sim::WorldConfig;
 
 fn trial(name: &str) -> TrialOutcome {
-    trial_with(name, 2.0, &ControllerConfig::default())
+    trial_with(
+        name,
+        2.0,
+        &ControllerConfig::default(),
+        WorldConfig::default(),
+    )
 }
 
-/// The payload-step trial under controller `name` with settings `ctl`, `duration` s long.
-fn trial_with(name: &str, duration: f64, ctl: &ControllerConfig) -> TrialOutcome {
+/// The payload-step trial under controller `name` with settings `ctl`, `duration` s long,
+/// in a world integrated with `world`.
+fn trial_with(
+    name: &str,
+    duration: f64,
+    ctl: &ControllerConfig,
+    world: WorldConfig,
+) -> TrialOutcome {
     let hand = HandModel::load("assets/hands/four_finger/hand.toml").unwrap();
     let setup = GraspSetup::four_finger_cube(&hand).unwrap();
     let pitches = tactile_grasp::tactile::pad_pitches(&hand);
     let cfg = TrialConfig {
+        world,
         duration,
         perturbations: vec![Perturbation::Payload {
             time: 0.2,
@@ -43,8 +57,9 @@ fn trial_with(name: &str, duration: f64, ctl: &ControllerConfig) -> TrialOutcome
 fn open_loop_loses_the_object_after_the_payload_step() {
     let o = trial("open-loop");
     assert!(
-        o.dropped || o.max_slip > 0.02,
-        "open loop should lose it: {:.2} mm",
+        matches!(o.outcome, GraspOutcome::Lost | GraspOutcome::Dropped) && o.max_slip > 0.01,
+        "open loop should lose it: {:?}, {:.2} mm",
+        o.outcome,
         o.max_slip * 1e3
     );
     assert!(o.statuses.keys().all(|s| *s == ControlStatus::Hold));
@@ -76,15 +91,20 @@ fn qp_holds_with_under_5_mm_of_slip_and_restores_the_margin_within_half_a_second
     assert_eq!(trial("open-loop").margin_recovered_at[0], None);
 }
 
+/// The baselines act and the hand still touches the cube at the end, but under the strict
+/// outcome (two pads in contact, displacement within 10 mm at the end) neither holds this
+/// payload: the qp controller's
+/// margin over them is what the testbed exists to show.
 #[test]
-fn the_lessons_gradient_step_and_the_grip_baseline_do_not_drop_it() {
+fn the_lessons_gradient_step_and_the_grip_baseline_act_but_move_the_cube_beyond_10_mm() {
     for name in ["gradient", "grip"] {
         let o = trial(name);
-        assert!(o.held, "{name} dropped it");
         assert!(
             o.statuses.get(&ControlStatus::Step).copied().unwrap_or(0) > 0,
             "{name} acted"
         );
+        assert_eq!(o.outcome, GraspOutcome::Lost, "{name}");
+        assert!(o.max_slip > 10e-3, "{name}: {:.2} mm", o.max_slip * 1e3);
     }
 }
 
@@ -103,31 +123,53 @@ fn a_trial_is_deterministic() {
 /// no longer improved (two pads stuck at h ≈ −0.19 against the required −0.2) until the
 /// cube was ejected, 3.5 s after a +0.2 kg payload. The decision flow now stops refining
 /// when 0.3 s of refinement has not lowered the worst slip indicator by 0.01, and restarts
-/// only when it has risen by 0.05 or a contact is lost. The same trial with the stall
-/// detection off is the reference: it still loses the cube.
+/// only when it has risen by 0.05 or a contact is lost. The defect showed in the world
+/// integrated as it was then (4 substeps of 1 PGS iteration, whose creep kept the slip
+/// indicator near the trigger): there, the same trial with the stall detection off is the
+/// reference and still loses the cube. Today's default world (1 substep of 4 PGS
+/// iterations) does not creep; the payload hold must last there too.
 #[test]
 fn qp_holds_a_payload_for_six_seconds_instead_of_squeezing_it_out() {
-    let run = |stall_ticks: u32| {
+    let creeping = WorldConfig {
+        solver_iterations: 4,
+        pgs_iterations: 1,
+        ..Default::default()
+    };
+    let run = |stall_ticks: u32, world: WorldConfig| {
         let ctl = ControllerConfig {
             stall_ticks,
             ..Default::default()
         };
-        trial_with("qp", 6.0, &ctl)
+        trial_with("qp", 6.0, &ctl, world)
     };
-    let with = run(ControllerConfig::default().stall_ticks);
-    assert!(with.held, "dropped with stall detection");
+    let stall = ControllerConfig::default().stall_ticks;
+    for world in [creeping.clone(), WorldConfig::default()] {
+        let with = run(stall, world);
+        assert!(
+            with.held,
+            "dropped with stall detection: {:?}",
+            with.outcome
+        );
+        assert!(
+            with.max_slip <= 10e-3,
+            "displacement {:.2} mm",
+            with.max_slip * 1e3
+        );
+        // Refinement really stopped for long stretches: most ticks hold.
+        let holds = with
+            .statuses
+            .get(&ControlStatus::Hold)
+            .copied()
+            .unwrap_or(0);
+        assert!(holds > 300, "hold ticks {holds} of 600");
+    }
+    // The reference squeezes the cube out of place (it was ejected before the pads' sensing
+    // surfaces were told apart from the rest of the fingertip links; today it is pushed
+    // beyond held_within).
+    let without = run(0, creeping);
     assert!(
-        with.max_slip <= 10e-3,
-        "displacement {:.2} mm",
-        with.max_slip * 1e3
+        without.max_slip > 10e-3,
+        "the reference (no stall detection) kept the cube within {:.2} mm",
+        without.max_slip * 1e3
     );
-    // Refinement really stopped for long stretches: most ticks hold.
-    let holds = with
-        .statuses
-        .get(&ControlStatus::Hold)
-        .copied()
-        .unwrap_or(0);
-    assert!(holds > 300, "hold ticks {holds} of 600");
-    let without = run(0);
-    assert!(!without.held, "the reference (no stall detection) held");
 }

@@ -126,7 +126,7 @@ fn trial_steps_allocate_nothing_of_ours_after_warm_up() {
         duration: 2.0,
         perturbations: vec![Perturbation::Payload {
             time: 0.5,
-            mass: 0.15,
+            mass: 0.2,
         }],
         ..Default::default()
     };

@@ -112,7 +112,7 @@ fn malformed_toml_points_at_line_and_column() {
 
 #[test]
 fn an_unknown_key_suggests_the_nearest_valid_one() {
-    let p = variant(|t| t.replace("solver_iterations = 4", "solver_iteratons = 4"));
+    let p = variant(|t| t.replace("solver_iterations = 1", "solver_iteratons = 1"));
     let e = bad(&p);
     assert!(
         e.contains("solver_iteratons") && e.contains("did you mean `solver_iterations`"),

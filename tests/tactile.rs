@@ -464,3 +464,84 @@ fn in_a_held_grasp_every_pad_estimate_matches_the_physics() {
         }
     }
 }
+
+/// Issue 12, part 8: a pad senses only the contacts on its sensing surface.
+fn housing_rig_with(objects: &[(f64, f64)]) -> (World, TactileSystem, Vec<usize>) {
+    let hand = HandModel::load("tests/fixtures/pad_rig/housing.toml").unwrap();
+    let mut world = World::new(&WorldConfig::default(), &hand, &HandPlacement::default()).unwrap();
+    let ids = objects
+        .iter()
+        .map(|&(x, z)| {
+            let o = world
+                .add_object(&ObjectSpec {
+                    shape: ObjectShape::Box {
+                        half_extents: Vector3::repeat(0.005),
+                    },
+                    mass: 0.05,
+                    friction: 0.8,
+                    restitution: 0.0,
+                    pose: Isometry3::translation(x, 0.0, z),
+                })
+                .unwrap();
+            world.set_object_locks(o, [true, true, false], true);
+            o
+        })
+        .collect();
+    let mut tactile = TactileSystem::new(&hand, &SensorModel::default(), 1).unwrap();
+    settle(&mut world, &mut tactile, 400);
+    (world, tactile, ids)
+}
+
+#[test]
+fn a_contact_on_the_link_beside_the_pad_leaves_the_map_empty() {
+    // A 1 cm, 50 g cube on the housing (top at 30 mm), clear of the pad sphere.
+    let (world, mut tactile, ids) = housing_rig_with(&[(0.026, 0.0355)]);
+    let gt = world.ground_truth();
+    tactile.step(&world, &gt);
+    let weight = 0.05 * 9.81;
+    let on_housing: f64 = gt
+        .points
+        .iter()
+        .filter(|(o, c)| *o == ids[0] && matches!(c.other, tactile_grasp::sim::Other::Hand { .. }))
+        .map(|(_, c)| c.normal_force())
+        .sum();
+    assert!(
+        (on_housing - weight).abs() < 0.02 * weight,
+        "the housing carries the cube: {on_housing} N"
+    );
+    assert!(!gt.pads[0].in_contact, "{:?}", gt.pads[0]);
+    assert_eq!(map_force(&tactile, 0), 0.0);
+    let u = gt.unsensed_on(ids[0]);
+    assert!(
+        u.count > 0 && (u.normal_force - on_housing).abs() < 1e-9,
+        "{u:?}"
+    );
+}
+
+#[test]
+fn the_map_sums_to_the_force_of_the_contacts_on_the_pad_only() {
+    // One cube on the pad's top, one on the housing: the map carries the first only.
+    let (world, mut tactile, ids) = housing_rig_with(&[(0.0, PAD_TOP + 0.005), (0.026, 0.0355)]);
+    let gt = world.ground_truth();
+    tactile.step(&world, &gt);
+    let weight = 0.05 * 9.81;
+    let on_pad: f64 = gt
+        .points
+        .iter()
+        .filter(|(_, c)| c.sensed_by(0))
+        .map(|(_, c)| c.normal_force())
+        .sum();
+    assert!(
+        (on_pad - weight).abs() < 0.02 * weight,
+        "pad carries {on_pad} N"
+    );
+    assert!((gt.pads[0].contact.normal_force - on_pad).abs() < 1e-9);
+    let sum = map_force(&tactile, 0);
+    assert!(
+        (sum - on_pad).abs() <= 0.01 * on_pad,
+        "map {sum} vs pad contacts {on_pad}"
+    );
+    let u = gt.unsensed_on(ids[1]);
+    assert!((u.normal_force - weight).abs() < 0.02 * weight, "{u:?}");
+    assert_eq!(gt.unsensed_on(ids[0]).count, 0, "{:?}", gt.points);
+}

@@ -130,6 +130,50 @@ fn default_half_angle() -> f64 {
     1.0
 }
 
+/// How far off a pad's surface, along its normal, a contact point may lie and still be
+/// sensed by it, m (3 mm: a skin a few millimetres thick, solver penetrations below 1 mm).
+pub const SENSING_DEPTH: f64 = 0.003;
+
+/// How far beyond the edge of a pad's patch, along the surface, a contact point may lie and
+/// still be sensed by it, m (1 mm: the skin's edge taxels deform under a load that close).
+pub const SENSING_EDGE: f64 = 0.001;
+
+impl PadShape {
+    /// Whether a point (pad frame, m) lies on the sensing surface: within
+    /// [`SENSING_DEPTH`] of the surface along its normal and within [`SENSING_EDGE`] of the
+    /// patch along it. Contacts elsewhere on the pad's link are not sensed.
+    pub fn senses(&self, p: &nalgebra::Point3<f64>) -> bool {
+        match *self {
+            PadShape::SphereCap { radius, half_angle } => {
+                let r = p.coords.norm();
+                if (r - radius).abs() > SENSING_DEPTH || r == 0.0 {
+                    return false;
+                }
+                let angle = (p.z / r).clamp(-1.0, 1.0).acos();
+                angle <= half_angle + SENSING_EDGE / radius
+            }
+            PadShape::CylinderPatch {
+                radius,
+                length,
+                half_angle,
+            } => {
+                let r = p.y.hypot(p.z);
+                if (r - radius).abs() > SENSING_DEPTH || r == 0.0 {
+                    return false;
+                }
+                let angle = p.y.atan2(p.z).abs();
+                p.x.abs() <= 0.5 * length + SENSING_EDGE
+                    && angle <= half_angle + SENSING_EDGE / radius
+            }
+            PadShape::Flat { size } => {
+                p.z.abs() <= SENSING_DEPTH
+                    && p.x.abs() <= 0.5 * size[0] + SENSING_EDGE
+                    && p.y.abs() <= 0.5 * size[1] + SENSING_EDGE
+            }
+        }
+    }
+}
+
 /// The taxel grid and skin of a pad.
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
@@ -411,4 +455,52 @@ pub fn line_col(text: &str, offset: usize) -> (usize, usize) {
     let line = before.matches('\n').count() + 1;
     let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
     (line, col)
+}
+
+#[cfg(test)]
+mod sensing_surface_tests {
+    use super::*;
+    use nalgebra::Point3;
+
+    #[test]
+    fn a_sphere_cap_senses_its_cap_and_not_the_rest_of_the_sphere() {
+        let cap = PadShape::SphereCap {
+            radius: 0.012,
+            half_angle: 0.6,
+        };
+        let at = |angle: f64, r: f64| Point3::new(r * angle.sin(), 0.0, r * angle.cos());
+        assert!(cap.senses(&at(0.0, 0.012)));
+        assert!(cap.senses(&at(0.59, 0.0115)));
+        // 1 mm of arc beyond the edge is the tolerance: 0.6 + 0.001 / 0.012 = 0.683 rad.
+        assert!(cap.senses(&at(0.68, 0.012)));
+        assert!(!cap.senses(&at(0.69, 0.012)));
+        assert!(!cap.senses(&at(1.5, 0.012)));
+        assert!(!cap.senses(&at(0.0, 0.012 + 0.0031)));
+        assert!(!cap.senses(&Point3::origin()));
+    }
+
+    #[test]
+    fn a_cylinder_patch_and_a_flat_patch_sense_their_extent() {
+        let cyl = PadShape::CylinderPatch {
+            radius: 0.01,
+            length: 0.02,
+            half_angle: 0.5,
+        };
+        assert!(cyl.senses(&Point3::new(0.0105, 0.0, 0.01)));
+        assert!(!cyl.senses(&Point3::new(0.0115, 0.0, 0.01)));
+        assert!(cyl.senses(&Point3::new(
+            0.0,
+            0.01 * 0.55_f64.sin(),
+            0.01 * 0.55_f64.cos()
+        )));
+        assert!(!cyl.senses(&Point3::new(
+            0.0,
+            0.01 * 0.7_f64.sin(),
+            0.01 * 0.7_f64.cos()
+        )));
+        let flat = PadShape::Flat { size: [0.02, 0.01] };
+        assert!(flat.senses(&Point3::new(0.0105, 0.0055, 0.002)));
+        assert!(!flat.senses(&Point3::new(0.0115, 0.0, 0.0)));
+        assert!(!flat.senses(&Point3::new(0.0, 0.0, 0.0035)));
+    }
 }

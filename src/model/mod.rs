@@ -26,7 +26,7 @@ pub use hand::{
     ActuatorConfig, ActuatorOverride, HandDescription, JointDefaults, PadDescription, PadShape,
     TaxelGrid,
 };
-pub use hand::{line_col, rpy_isometry};
+pub use hand::{SENSING_DEPTH, SENSING_EDGE, line_col, rpy_isometry};
 pub use inertia::Inertial;
 pub use kinematics::{Kinematics, LinkPoses};
 
@@ -108,6 +108,10 @@ pub struct Actuator {
     /// Torque cap, N·m (N).
     pub max_torque: f64,
 }
+
+/// The most pads a hand may carry (ground truth marks the pads that sense a contact in a
+/// 64-bit set).
+pub const MAX_PADS: usize = 64;
 
 /// A tactile pad on a fingertip, resolved against the model.
 #[derive(Clone, Debug)]

@@ -318,6 +318,17 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
 
     // Pads.
     let mut pads = Vec::new();
+    if desc.pads.len() > crate::model::MAX_PADS {
+        return Err(ModelError::invalid(
+            hand_path,
+            "pads",
+            format!(
+                "expected at most {} pads, got {}",
+                crate::model::MAX_PADS,
+                desc.pads.len()
+            ),
+        ));
+    }
     for (i, pd) in desc.pads.iter().enumerate() {
         let el = format!("pads[{i}] ('{}')", pd.name);
         let Some(lf) = links.get(&pd.link) else {

@@ -38,9 +38,9 @@ pub struct WorldSpec {
     pub dt: f64,
     /// Gravity, m/s² (default `[0, 0, -9.81]`).
     pub gravity: [f64; 3],
-    /// Solver iterations (substeps) per step (default 4).
+    /// Solver iterations (substeps) per step (default 1).
     pub solver_iterations: usize,
-    /// Inner PGS iterations per substep (default 1).
+    /// Inner PGS iterations per substep (default 4).
     pub pgs_iterations: usize,
     /// Friction in the position-correction pass too (default false).
     pub friction_in_bias_pass: bool,
@@ -531,7 +531,9 @@ impl PerturbationSpec {
 #[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct ExpectSpec {
-    /// Whether the object stays in the hand (within 5 cm of where the plan had it).
+    /// Whether the grasp holds (see [`crate::outcome`]: at least two pads in true contact
+    /// at the end and the object within 10 mm of where the plan had it). Default: expected
+    /// true, also when the scenario has no `[expect]` at all.
     pub held: Option<bool>,
     /// Largest displacement of the object in the palm frame, m.
     pub max_slip: Option<f64>,
@@ -573,14 +575,19 @@ impl ExpectSpec {
     /// Checks every expectation against `o`; perturbation times for the recovery check.
     pub fn check(&self, o: &TrialOutcome, perturbation_times: &[f64]) -> Vec<Check> {
         let mut out = Vec::new();
-        if let Some(h) = self.held {
-            out.push(Check {
-                name: "held".into(),
-                expected: h.to_string(),
-                actual: o.held.to_string(),
-                pass: o.held == h,
-            });
-        }
+        // Held is always checked: a scenario that does not say otherwise expects the grasp
+        // to hold.
+        let h = self.held.unwrap_or(true);
+        out.push(Check {
+            name: "held".into(),
+            expected: h.to_string(),
+            actual: if o.held {
+                "true".into()
+            } else {
+                format!("false ({})", o.outcome.name())
+            },
+            pass: o.held == h,
+        });
         if let Some(m) = self.max_slip {
             out.push(Check {
                 name: "max_slip".into(),
@@ -1434,7 +1441,7 @@ impl Scenario {
                     },
                 })
                 .collect(),
-            drop_distance: 0.05,
+            outcome: Default::default(),
             record_taxels: true,
             extra_objects,
         })

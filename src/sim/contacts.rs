@@ -45,6 +45,16 @@ pub struct ContactPoint {
     pub relative_velocity: Vector3<f64>,
     /// The effective friction coefficient of the contact.
     pub friction: f64,
+    /// The pads whose sensing surfaces the point lies on, bit `i` for pad `i` (0: on no
+    /// pad's surface, an unsensed contact, or not a hand contact). Pads may overlap.
+    pub pads: u64,
+}
+
+impl ContactPoint {
+    /// Whether pad `pad` senses this contact.
+    pub fn sensed_by(&self, pad: usize) -> bool {
+        self.pads & (1 << pad) != 0
+    }
 }
 
 impl ContactPoint {
@@ -86,7 +96,8 @@ pub struct LinkContact {
     pub friction: f64,
 }
 
-/// The resultant on one pad (the contacts of the pad link's collision shapes).
+/// The resultant on one pad: the contacts whose points lie on its sensing surface (see
+/// [`crate::model::PadShape::senses`]); other contacts on the pad's link are unsensed.
 #[derive(Clone, Debug, Default)]
 pub struct PadContact {
     /// Pad index in the model.
@@ -109,7 +120,32 @@ pub struct GroundTruth {
     pub pads: Vec<PadContact>,
 }
 
+/// Hand contacts that no pad senses (on a link without a pad, or off a pad's surface).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Unsensed {
+    /// Solver contact points carrying force (speculative ones, not yet touching, left out).
+    pub count: usize,
+    /// Sum of their normal forces, N.
+    pub normal_force: f64,
+}
+
 impl GroundTruth {
+    /// The hand's contacts on `object` that no pad senses.
+    pub fn unsensed_on(&self, object: usize) -> Unsensed {
+        let mut u = Unsensed::default();
+        for (o, c) in &self.points {
+            if *o == object
+                && c.pads == 0
+                && matches!(c.other, Other::Hand { .. })
+                && c.normal_force() > 0.0
+            {
+                u.count += 1;
+                u.normal_force += c.normal_force();
+            }
+        }
+        u
+    }
+
     /// Sum of the forces on `object` from every contact, N.
     pub fn total_force_on(&self, object: usize) -> Vector3<f64> {
         self.points
@@ -185,8 +221,28 @@ impl World {
                                 dist: sc.dist as f64,
                                 relative_velocity: vec_from_glam(v_obj - v_other),
                                 friction: m.data.friction as f64,
+                                pads: 0,
                             },
                         ));
+                    }
+                }
+            }
+        }
+        // Which pad senses each hand contact: the pad of the contact's shape whose sensing
+        // surface the point lies on.
+        for (_, c) in out.points.iter_mut() {
+            let Other::Hand { body, shape } = c.other else {
+                continue;
+            };
+            c.pads = 0;
+            for (pi, site) in self.pads.iter().enumerate() {
+                if site.body == body && site.shapes.contains(&shape) {
+                    let pad_pose = self.body_pose(body) * site.pose_in_body;
+                    if site
+                        .surface
+                        .senses(&pad_pose.inverse_transform_point(&c.point))
+                    {
+                        c.pads |= 1 << pi;
                     }
                 }
             }
@@ -219,16 +275,13 @@ impl World {
         }
         // Per pad.
         out.pads.clear();
-        for (pi, (body, shapes)) in self.pads.iter().enumerate() {
+        for (pi, site) in self.pads.iter().enumerate() {
             let mut lc = LinkContact {
-                body: *body,
+                body: site.body,
                 ..Default::default()
             };
             for (oi, c) in &out.points {
-                if let Other::Hand { body: b, shape } = c.other
-                    && b == *body
-                    && shapes.contains(&shape)
-                {
+                if c.sensed_by(pi) {
                     if lc.num_points == 0 {
                         lc.object = *oi;
                     }

@@ -15,7 +15,7 @@
 mod contacts;
 mod object;
 
-pub use contacts::{ContactPoint, GroundTruth, LinkContact, Other, PadContact};
+pub use contacts::{ContactPoint, GroundTruth, LinkContact, Other, PadContact, Unsensed};
 pub use object::{ObjectShape, ObjectSpec};
 
 use crate::convert::*;
@@ -30,10 +30,10 @@ pub struct WorldConfig {
     pub dt: f64,
     /// Gravity in the world frame, m/s² (default `[0, 0, -9.81]`).
     pub gravity: [f64; 3],
-    /// Solver iterations (substeps) per step (Rapier's `num_solver_iterations`, default 4).
+    /// Solver iterations (substeps) per step (Rapier's `num_solver_iterations`, default 1).
     pub solver_iterations: usize,
     /// Projected Gauss-Seidel iterations inside each substep (Rapier's
-    /// `num_internal_pgs_iterations`, default 1). More inner iterations converge the
+    /// `num_internal_pgs_iterations`, default 4). More inner iterations converge the
     /// contact and joint impulses further, which stops a held object creeping under a
     /// constant load.
     pub pgs_iterations: usize,
@@ -61,8 +61,8 @@ impl Default for WorldConfig {
         WorldConfig {
             dt: 0.001,
             gravity: [0.0, 0.0, -9.81],
-            solver_iterations: 4,
-            pgs_iterations: 1,
+            solver_iterations: 1,
+            pgs_iterations: 4,
             friction_in_bias_pass: false,
             coulomb_friction: true,
             contact_recycling: false,
@@ -201,6 +201,20 @@ impl HandColliders {
     }
 }
 
+/// A pad as the world sees it: which collision shapes carry it, and where its sensing
+/// surface lies on its body (contacts elsewhere on the link are not sensed).
+#[derive(Clone, Debug)]
+pub(crate) struct PadSite {
+    /// Body index in the model.
+    pub body: usize,
+    /// Indices of the body's collision shapes that belong to the pad's link.
+    pub shapes: Vec<usize>,
+    /// Pad frame in the body frame.
+    pub pose_in_body: Isometry3<f64>,
+    /// The sensing surface, in the pad frame.
+    pub surface: crate::model::PadShape,
+}
+
 /// The simulated world.
 pub struct World {
     pw: PhysicsWorld,
@@ -211,8 +225,8 @@ pub struct World {
     gains: Vec<(f64, f64, f64)>,
     targets: Vec<f64>,
     pub(crate) hand_colliders: HandColliders,
-    /// Pad index → (body, shape indices).
-    pub(crate) pads: Vec<(usize, Vec<usize>)>,
+    /// Pad index → where its sensing surface is.
+    pub(crate) pads: Vec<PadSite>,
     pub(crate) objects: Vec<(RigidBodyHandle, ColliderHandle)>,
     /// The external wrench last set on each object (force, torque), world frame.
     wrenches: Vec<(Vector3<f64>, Vector3<f64>)>,
@@ -506,7 +520,12 @@ impl World {
         let pads = model
             .pads
             .iter()
-            .map(|p| (p.body, p.shape_indices.clone()))
+            .map(|p| PadSite {
+                body: p.body,
+                shapes: p.shape_indices.clone(),
+                pose_in_body: p.pose_in_body,
+                surface: p.shape.clone(),
+            })
             .collect();
         Ok(World {
             pw,

@@ -17,7 +17,7 @@
 use super::{Taxel, TaxelLayout};
 use crate::convert::*;
 use crate::model::{HandModel, PadShape, TaxelGrid};
-use crate::sim::{GroundTruth, Other, World};
+use crate::sim::{GroundTruth, World};
 use nalgebra::{Isometry3, Vector3};
 use parry3d::math::{Pose, Vector};
 
@@ -200,11 +200,7 @@ impl Synthesizer {
             // Objects touching this pad.
             self.objects.clear();
             for (oi, c) in &truth.points {
-                if let Other::Hand { body, shape } = c.other
-                    && body == pad.body
-                    && pad.shapes.contains(&shape)
-                    && !self.objects.contains(oi)
-                {
+                if c.sensed_by(pi) && !self.objects.contains(oi) {
                     self.objects.push(*oi);
                 }
             }
