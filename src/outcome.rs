@@ -16,7 +16,7 @@
 //!   start included), so contact chatter and micro-motion below the threshold do not count.
 
 use nalgebra::Vector3;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// How outcomes are judged. Plain data; every default written once, here.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -93,7 +93,7 @@ impl OutcomeConfig {
 }
 
 /// What a trial did with the object.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum GraspOutcome {
     /// Enough pads hold it, and it stayed where the plan had it.

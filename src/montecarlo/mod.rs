@@ -251,6 +251,7 @@ fn run_controller(path: &Path, spec: Scenario, hand: &HandModel) -> ControllerRe
                 success,
                 error: o.diverged.then(|| "the physics diverged".to_string()),
                 outcome: Some(TrialMetrics {
+                    result: o.outcome,
                     held: o.held,
                     dropped: o.dropped,
                     diverged: o.diverged,
@@ -311,9 +312,12 @@ pub struct ControllerResult {
 /// for a value that was not finite.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct TrialMetrics {
-    /// Not dropped, not diverged.
+    /// What happened to the object (`held`, `lost`, `dropped`, `diverged`: see
+    /// [`crate::outcome`]).
+    pub result: crate::outcome::GraspOutcome,
+    /// Held: enough pads in true contact at the end, within `held_within` of the plan.
     pub held: bool,
-    /// Moved more than the drop distance.
+    /// Nothing of the hand touches the object at the end.
     pub dropped: bool,
     /// The physics diverged.
     pub diverged: bool,
