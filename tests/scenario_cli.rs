@@ -107,7 +107,13 @@ fn the_same_scenario_twice_gives_byte_identical_outputs() {
 fn malformed_toml_points_at_line_and_column() {
     let p = variant(|t| t.replace("duration = 2.0", "duration = = 2.0"));
     let e = bad(&p);
-    assert!(e.contains("s.toml:11:"), "{e}");
+    // The line is found independently: where the shipped file has the key.
+    let src = std::fs::read_to_string("scenarios/slip.toml").unwrap();
+    let line = 1 + src
+        .lines()
+        .position(|l| l.starts_with("duration = 2.0"))
+        .unwrap();
+    assert!(e.contains(&format!("s.toml:{line}:12:")), "{e}");
 }
 
 #[test]
