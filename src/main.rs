@@ -396,6 +396,18 @@ fn scenario(
         "  {} pads in contact at the end, {} unsensed contacts (at most {:.2} N on links or off the pads)",
         outcome.pads_in_contact, outcome.unsensed_contacts, outcome.max_unsensed_force
     );
+    let sc_ = &outcome.slip_score;
+    let pct = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{:.0}%", v * 100.0));
+    println!(
+        "  slip flag: precision {}, recall {}, {}/{} slip episodes detected, median delay {}; friction belief {:.3}",
+        pct(sc_.precision),
+        pct(sc_.recall),
+        sc_.detected,
+        sc_.episodes,
+        sc_.median_delay
+            .map_or("-".to_string(), |d| format!("{:.0} ms", d * 1e3)),
+        outcome.mu_belief
+    );
     println!(
         "  displacement {:.2} mm (final {:.2}): sliding at the pads {:.2} mm, fingertips moved {:.2} mm; true margin back above zero: {}",
         outcome.max_slip * 1e3,

@@ -23,9 +23,11 @@ pub struct EstimationError {
     pub gamma_n: f64,
     /// True friction margin, N.
     pub true_gamma: f64,
-    /// The estimate says slip is occurring or imminent (`h > 0`).
+    /// The slip flag of the estimate ([`crate::estimate::SlipDetector`]).
     pub est_slip: bool,
-    /// Ground truth slips (tangential slip speed above [`SLIP_SPEED`]).
+    /// Ground truth slips: here the instantaneous tangential slip speed above
+    /// [`SLIP_SPEED`]; the runner replaces it with the pad's sliding state over the control
+    /// period ([`crate::outcome::SlipTracker`]).
     pub true_slip: bool,
 }
 
@@ -65,7 +67,7 @@ impl EstimationError {
             shear_n,
             gamma_n: est.gamma - true_gamma,
             true_gamma,
-            est_slip: est.in_contact && est.h > 0.0,
+            est_slip: est.in_contact && est.slip,
             true_slip: touching && c.slip_velocity.norm() > SLIP_SPEED,
         }
     }
@@ -93,5 +95,123 @@ impl SlipConfusion {
             (false, false) => self.true_negative += 1,
             (false, true) => self.false_negative += 1,
         }
+    }
+}
+
+/// The slip flag scored against true slip, per pad per tick.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SlipScore {
+    /// The counts.
+    pub confusion: SlipConfusion,
+    /// `TP / (TP + FP)` (`None` when nothing was flagged).
+    pub precision: Option<f64>,
+    /// `TP / (TP + FN)` (`None` when nothing slid).
+    pub recall: Option<f64>,
+    /// Episodes of true slip (a pad's run of sliding ticks).
+    pub episodes: u64,
+    /// Episodes flagged at some tick from their start to their end.
+    pub detected: u64,
+    /// Median delay from an episode's first sliding tick to its first flagged tick, over
+    /// the detected episodes, s (negative: the flag came first; `None`: none detected).
+    pub median_delay: Option<f64>,
+    /// Largest such delay, s.
+    pub max_delay: Option<f64>,
+}
+
+impl SlipScore {
+    /// Scores `errors` (ticks × `pads`, row-major) with control period `period` s. A flag
+    /// raised up to 3 ticks before an episode, and still up when it starts, counts as an
+    /// early detection (negative delay).
+    pub fn of(errors: &[EstimationError], pads: usize, period: f64) -> Self {
+        let mut s = SlipScore::default();
+        if pads == 0 {
+            return s;
+        }
+        let ticks = errors.len() / pads;
+        let mut delays = Vec::new();
+        for p in 0..pads {
+            let at = |k: usize| &errors[k * pads + p];
+            let mut k = 0;
+            while k < ticks {
+                s.confusion.add(at(k));
+                if at(k).true_slip && (k == 0 || !at(k - 1).true_slip) {
+                    s.episodes += 1;
+                    let start = k;
+                    let mut end = k;
+                    while end + 1 < ticks && at(end + 1).true_slip {
+                        end += 1;
+                    }
+                    // An early flag: up before the start and still up at it.
+                    let mut first = (start..=end).find(|&j| at(j).est_slip);
+                    if first == Some(start) {
+                        let mut j = start;
+                        while j > 0 && start - j < 3 && at(j - 1).est_slip {
+                            j -= 1;
+                        }
+                        first = Some(j);
+                    }
+                    if let Some(f) = first {
+                        s.detected += 1;
+                        delays.push((f as f64 - start as f64) * period);
+                    }
+                    for j in start + 1..=end {
+                        s.confusion.add(at(j));
+                    }
+                    k = end + 1;
+                    continue;
+                }
+                k += 1;
+            }
+        }
+        let c = &s.confusion;
+        let (tp, fp, fn_) = (
+            c.true_positive as f64,
+            c.false_positive as f64,
+            c.false_negative as f64,
+        );
+        s.precision = (tp + fp > 0.0).then(|| tp / (tp + fp));
+        s.recall = (tp + fn_ > 0.0).then(|| tp / (tp + fn_));
+        delays.sort_by(f64::total_cmp);
+        s.median_delay = (!delays.is_empty()).then(|| delays[delays.len() / 2]);
+        s.max_delay = delays.last().copied();
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ticks(est: &str, truth: &str) -> Vec<EstimationError> {
+        est.chars()
+            .zip(truth.chars())
+            .map(|(e, t)| EstimationError {
+                est_slip: e == '1',
+                true_slip: t == '1',
+                ..Default::default()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn precision_recall_and_delay_by_hand() {
+        // One pad. Episodes: ticks 2-5 (flagged from 4: delay 2 ticks) and 8-9 (flag up
+        // from 7: 1 tick early). False positive at tick 11.
+        let e = ticks("000011011101", "001111001100");
+        let s = SlipScore::of(&e, 1, 0.01);
+        assert_eq!(s.confusion.true_positive, 4);
+        assert_eq!(s.confusion.false_negative, 2);
+        assert_eq!(s.confusion.false_positive, 2);
+        assert_eq!(s.episodes, 2);
+        assert_eq!(s.detected, 2);
+        assert!((s.precision.unwrap() - 4.0 / 6.0).abs() < 1e-12);
+        assert!((s.recall.unwrap() - 4.0 / 6.0).abs() < 1e-12);
+        assert!((s.max_delay.unwrap() - 0.02).abs() < 1e-12);
+        assert!((s.median_delay.unwrap() - 0.02).abs() < 1e-12);
+        // Two pads interleaved: the counts add.
+        let two: Vec<_> = e.iter().flat_map(|x| [*x, *x]).collect();
+        let s2 = SlipScore::of(&two, 2, 0.01);
+        assert_eq!(s2.episodes, 4);
+        assert_eq!(s2.confusion.true_positive, 8);
     }
 }

@@ -102,7 +102,14 @@ pub fn summary(
             "slip_flag": {
                 "true_positive": c.true_positive, "false_positive": c.false_positive,
                 "true_negative": c.true_negative, "false_negative": c.false_negative,
+                "precision": o.slip_score.precision,
+                "recall": o.slip_score.recall,
+                "episodes": o.slip_score.episodes,
+                "episodes_detected": o.slip_score.detected,
+                "median_delay_s": o.slip_score.median_delay,
+                "max_delay_s": o.slip_score.max_delay,
             },
+            "mu_belief": o.mu_belief,
         },
         "estimation": est,
         "versions": {
@@ -128,6 +135,7 @@ pub fn timeseries_csv(o: &TrialOutcome) -> String {
             "gamma_true_n",
             "h_est",
             "contact_est",
+            "slip_est",
             "slip_true",
         ] {
             s.push_str(&format!(",pad{p}_{c}"));
@@ -146,7 +154,7 @@ pub fn timeseries_csv(o: &TrialOutcome) -> String {
         ));
         for (e, r) in o.estimates(k).iter().zip(o.errors(k)) {
             s.push_str(&format!(
-                ",{:.6},{:.6},{:.4},{:.6},{:.6},{:.6},{:.6},{:.6},{},{}",
+                ",{:.6},{:.6},{:.4},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{}",
                 e.f_n,
                 r.true_f_n,
                 r.cop_mm,
@@ -156,6 +164,7 @@ pub fn timeseries_csv(o: &TrialOutcome) -> String {
                 r.true_gamma,
                 e.h,
                 e.in_contact as u8,
+                e.slip as u8,
                 r.true_slip as u8
             ));
         }

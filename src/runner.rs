@@ -5,9 +5,11 @@
 //! (averaged over the control period). Per control tick: decide → solve → move the joint
 //! targets. Ground truth feeds the synthesis and the metrics, never the controller.
 
-use crate::estimate::{ContactEstimate, EstimatorConfig, Perception};
+use crate::estimate::{
+    ContactEstimate, EstimatorConfig, FrictionBelief, Perception, SlipDetector, SlipDetectorConfig,
+};
 use crate::grasp::{GraspSetup, HoldTest};
-use crate::metrics::{EstimationError, SlipConfusion};
+use crate::metrics::{EstimationError, SlipConfusion, SlipScore};
 use crate::model::HandModel;
 use crate::outcome::{EndState, GraspOutcome, OutcomeConfig, SlipTracker};
 use crate::refine::{ControlInput, ControlStatus, Controller, GraspPlan};
@@ -161,8 +163,10 @@ pub struct TrialConfig {
     pub world: WorldConfig,
     /// The sensor model of every pad.
     pub sensor: SensorModel,
-    /// Estimator settings.
+    /// Estimator settings (`mu` is the prior of the friction belief).
     pub estimator: EstimatorConfig,
+    /// The slip flag's settings.
+    pub slip_detector: SlipDetectorConfig,
     /// Seed of the trial's random streams.
     pub seed: u64,
     /// Closing-phase timing (close, squeeze on the table, settle after the table goes).
@@ -187,6 +191,7 @@ impl Default for TrialConfig {
             world: WorldConfig::default(),
             sensor: SensorModel::default(),
             estimator: EstimatorConfig::default(),
+            slip_detector: SlipDetectorConfig::default(),
             seed: 0,
             closing: HoldTest::default(),
             duration: 2.0,
@@ -259,6 +264,10 @@ pub struct TrialOutcome {
     pub statuses: BTreeMap<ControlStatus, u64>,
     /// Slip-flag confusion over all ticks and pads.
     pub slip_confusion: SlipConfusion,
+    /// The slip flag scored against true slip: precision, recall, detection delay.
+    pub slip_score: SlipScore,
+    /// The friction belief μ̂ at the end (the prior, raised online by the evidence).
+    pub mu_belief: f64,
     /// Records, one per control tick.
     pub ticks: Vec<TickRecord>,
     /// The averaged estimates of every pad at every tick, ticks × pads (see
@@ -340,6 +349,8 @@ pub struct Trial<'a> {
     n_main: u64,
     i: u64,
     acc: Vec<Accum>,
+    belief: FrictionBelief,
+    detector: SlipDetector,
     mean: Vec<ContactEstimate>,
     errors: Vec<EstimationError>,
     applied: Vec<bool>,
@@ -517,6 +528,8 @@ impl<'a> Trial<'a> {
             n_main,
             i: 0,
             acc: vec![Accum::default(); pads],
+            belief: FrictionBelief::new(cfg.estimator.mu),
+            detector: SlipDetector::new(cfg.slip_detector, pads),
             mean: vec![ContactEstimate::default(); pads],
             errors: vec![EstimationError::default(); pads],
             applied: vec![false; cfg.perturbations.len()],
@@ -677,10 +690,12 @@ impl<'a> Trial<'a> {
             return Ok(!self.is_over());
         }
         // Control tick on the period's mean estimates.
-        let mu = self.cfg.estimator.mu;
+        let mu = self.belief.mu;
         for (m, a) in self.mean.iter_mut().zip(self.acc.iter_mut()) {
             *m = a.take(mu);
         }
+        self.belief.observe(&mut self.mean);
+        self.detector.update(&mut self.mean);
         let input = ControlInput {
             time: t + dt,
             q: &self.q,
@@ -791,6 +806,8 @@ impl<'a> Trial<'a> {
             margin_recovered_at: recovered,
             statuses: self.statuses,
             slip_confusion: self.confusion,
+            slip_score: SlipScore::of(&self.tick_errors, pads, self.dt * self.rate as f64),
+            mu_belief: self.belief.mu,
             ticks: self.ticks,
             tick_estimates: self.tick_estimates,
             tick_errors: self.tick_errors,
@@ -892,6 +909,7 @@ impl Accum {
                 gamma: crate::estimate::friction_margin(mu, f_n, f_t.norm()),
                 h: crate::estimate::slip_indicator(mu, f_n, f_t.norm()),
                 lit: self.lit / self.contact,
+                slip: false,
             };
         }
         *self = Accum::default();

@@ -269,6 +269,7 @@ fn contacts(hand: &HandModel) -> (Vec<ContactEstimate>, GraspPlan, Vec<f64>) {
                 gamma: 0.02,
                 h: -0.025,
                 lit: 12,
+                slip: false,
             }
         })
         .collect();

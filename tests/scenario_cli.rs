@@ -290,3 +290,27 @@ fn the_run_directory_has_readable_png_plots() {
         assert!(bytes.len() > 10_000, "{f} has content");
     }
 }
+
+#[test]
+fn slip_detection_expectations_must_be_fractions_and_finite() {
+    for (bad_value, key) in [
+        ("{ recall = 1.5 }", "recall"),
+        ("{ precision = -0.1 }", "precision"),
+        ("{ median_delay = nan }", "median_delay"),
+        ("{ recal = 0.9 }", "recal"),
+    ] {
+        let p = variant(|t| {
+            t.replacen(
+                "held = true",
+                &format!("held = true\nslip_detection = {bad_value}"),
+                1,
+            )
+        });
+        let e = bad(&p);
+        assert!(e.contains(key), "{e}");
+        // The line after `held = true` in slip.toml's [expect].
+        let src = std::fs::read_to_string("scenarios/slip.toml").unwrap();
+        let line = 2 + src.lines().position(|l| l == "held = true").unwrap();
+        assert!(e.contains(&format!("s.toml:{line}:")), "{e}");
+    }
+}

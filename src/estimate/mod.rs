@@ -4,6 +4,10 @@
 //! Knows nothing of ground truth: the inputs are [`Reading`]s and pad poses computed from
 //! measured joint angles. Never produces NaN: zero pressure is "no contact".
 
+mod slip;
+
+pub use slip::{FrictionBelief, SlipDetector, SlipDetectorConfig};
+
 use crate::model::PadShape;
 use crate::tactile::{PadGeometry, Reading, TaxelLayout};
 use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
@@ -82,6 +86,9 @@ pub struct ContactEstimate {
     pub h: f64,
     /// Taxels above the threshold.
     pub lit: usize,
+    /// Slip flag of the [`SlipDetector`] (set per control tick; false in per-sample
+    /// estimates).
+    pub slip: bool,
 }
 
 impl Default for ContactEstimate {
@@ -96,6 +103,7 @@ impl Default for ContactEstimate {
             gamma: 0.0,
             h: -1.0,
             lit: 0,
+            slip: false,
         }
     }
 }
@@ -339,6 +347,7 @@ impl PadEstimator {
             gamma,
             h,
             lit,
+            slip: false,
         }
     }
 }

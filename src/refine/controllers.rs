@@ -108,7 +108,6 @@ impl ControllerConfig {
         nonneg(self.cost.w_pos, "w_pos")?;
         nonneg(self.cost.w_align, "w_align")?;
         pos(self.cost.lambda, "lambda")?;
-        pos(self.cost.mu, "mu")?;
         if let Some(k) = self.cost.grip_stiffness {
             pos(k, "grip_stiffness")?;
         }

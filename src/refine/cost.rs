@@ -51,8 +51,6 @@ pub struct CostConfig {
     pub w_align: f64,
     /// Regularisation λ of the Hessian (default 200; the order of 1/α of the gradient step).
     pub lambda: f64,
-    /// Friction coefficient assumed, as in the estimator (default 0.8).
-    pub mu: f64,
     /// Effective grip stiffness k: normal force per metre of commanded push, N/m. `None`
     /// (default): from the servo gains, `k_j = 1 / (nᵀ J_c K⁻¹ J_cᵀ n)` with `K` the joint
     /// stiffnesses (the servo is far softer than the contact).
@@ -66,7 +64,6 @@ impl Default for CostConfig {
             w_pos: 0.002,
             w_align: 0.02,
             lambda: 200.0,
-            mu: 0.8,
             grip_stiffness: None,
         }
     }
@@ -144,7 +141,6 @@ impl LocalModel {
             self.r_align[p] = e.normal - plan.n_des[p];
             self.inv_pitch2[p] = 1.0 / pitches[p].max(1e-4).powi(2);
             self.h[p] = e.h;
-            let ft = e.f_t.norm();
             // J_cᵀ n, in place in ∇h (scaled below).
             let jtn = &mut self.grad_h[p];
             jtn.gemv_tr(1.0, &self.jc[p], &e.normal, 0.0);
@@ -161,8 +157,9 @@ impl LocalModel {
                 }
             });
             self.stiffness[p] = k;
-            // dh/dF_n · k · J_cᵀ n
-            let dh_dfn = -ft / (cfg.mu * e.f_n * e.f_n);
+            // dh/dF_n · k · J_cᵀ n, with dh/dF_n = −|f_t| / (μ̂ F_n²) = −(h + 1) / F_n: the
+            // estimator's h carries the friction belief μ̂, so the cost needs none of its own.
+            let dh_dfn = -(e.h + 1.0) / e.f_n;
             *jtn *= dh_dfn * k;
             cost += cfg.w_slip * e.h.max(0.0).powi(2)
                 + cfg.w_pos * self.r_pos[p].norm_squared() * self.inv_pitch2[p]

@@ -261,7 +261,9 @@ pub struct ControllerSpec {
     pub name: String,
     /// Control rate divisor (default 10).
     pub rate_divisor: Option<usize>,
-    /// Friction coefficient the estimator and controller assume (default 0.8).
+    /// The prior belief μ̂ about the hand–object friction coefficient (default 0.8). A
+    /// belief, not the truth: the object's friction (`[object] friction`) never reaches
+    /// the estimator or the controller; μ̂ is refined online from the tactile evidence.
     pub mu: Option<f64>,
     /// Required slip margin (default 0.2).
     pub slip_margin: Option<f64>,
@@ -323,9 +325,6 @@ impl ControllerSpec {
         let mut c = ControllerConfig::default();
         if let Some(v) = self.rate_divisor {
             c.rate_divisor = v;
-        }
-        if let Some(v) = self.mu {
-            c.cost.mu = v;
         }
         if let Some(v) = self.slip_margin {
             c.slip_margin = v;
@@ -546,6 +545,21 @@ pub struct ExpectSpec {
     /// After the last perturbation, the controller has stopped refining (holds its
     /// targets for the rest of the trial, at least 0.2 s) within this many s.
     pub converged_within: Option<f64>,
+    /// The slip flag scored against true slip over the trial (per pad per tick):
+    /// `{ precision, recall, median_delay }`, each optional.
+    pub slip_detection: Option<SlipDetectionExpect>,
+}
+
+/// `slip_detection = { precision, recall, median_delay }`.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct SlipDetectionExpect {
+    /// Least precision, in [0, 1].
+    pub precision: Option<f64>,
+    /// Least recall, in [0, 1].
+    pub recall: Option<f64>,
+    /// Largest median detection delay, s.
+    pub median_delay: Option<f64>,
 }
 
 /// `min_margin_after = { time, margin }`.
@@ -642,6 +656,24 @@ impl ExpectSpec {
                 }),
                 pass: ok && !o.dropped,
             });
+        }
+        if let Some(sd) = self.slip_detection {
+            let s = &o.slip_score;
+            let show = |v: Option<f64>| v.map_or("none".to_string(), |v| format!("{v:.3}"));
+            for (name, want, got, at_least) in [
+                ("precision", sd.precision, s.precision, true),
+                ("recall", sd.recall, s.recall, true),
+                ("median_delay", sd.median_delay, s.median_delay, false),
+            ] {
+                if let Some(w) = want {
+                    out.push(Check {
+                        name: format!("slip_detection.{name}"),
+                        expected: format!("{} {w}", if at_least { ">=" } else { "<=" }),
+                        actual: show(got),
+                        pass: got.is_some_and(|g| if at_least { g >= w } else { g <= w }),
+                    });
+                }
+            }
         }
         if let Some(w) = self.margin_recovered_within {
             for (k, tp) in perturbation_times.iter().enumerate() {
@@ -1139,6 +1171,26 @@ impl Scenario {
                 format!("expected a value >= 0 s, got {v}"),
             );
         }
+        if let Some(sd) = e.slip_detection {
+            for (k, v) in [("precision", sd.precision), ("recall", sd.recall)] {
+                if let Some(v) = v
+                    && !(0.0..=1.0).contains(&v)
+                {
+                    return err(
+                        &["expect", "slip_detection", k],
+                        format!("expected a fraction in [0, 1], got {v}"),
+                    );
+                }
+            }
+            if let Some(v) = sd.median_delay
+                && !v.is_finite()
+            {
+                return err(
+                    &["expect", "slip_detection", "median_delay"],
+                    format!("expected a finite time in s, got {v}"),
+                );
+            }
+        }
         for (k, v) in [
             ("max_slip", e.max_slip),
             ("max_contact_slip", e.max_contact_slip),
@@ -1363,6 +1415,7 @@ impl Scenario {
             },
             sensor: self.sensor.model(),
             estimator,
+            slip_detector: Default::default(),
             seed: self.seed,
             closing: HoldTest {
                 close_time: self.grasp.close_time,
