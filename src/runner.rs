@@ -483,6 +483,12 @@ impl<'a> Trial<'a> {
         let palm0 = world.palm_pose();
         let obj0 = palm0.inverse() * world.object_pose(obj);
         let pads0 = pad_origins(hand, &world);
+        let shear_pads = tactile
+            .synth
+            .pads
+            .iter()
+            .map(|p| p.grid.three_axis)
+            .collect();
         let rate = controller.rate_divisor().max(1) as u64;
         let n_main = steps(cfg.duration);
         let targets: Vec<f64> = world.joint_targets().to_vec();
@@ -528,7 +534,7 @@ impl<'a> Trial<'a> {
             n_main,
             i: 0,
             acc: vec![Accum::default(); pads],
-            belief: FrictionBelief::new(cfg.estimator.mu),
+            belief: FrictionBelief::new(cfg.estimator.mu, shear_pads),
             detector: SlipDetector::new(cfg.slip_detector, pads),
             mean: vec![ContactEstimate::default(); pads],
             errors: vec![EstimationError::default(); pads],

@@ -314,3 +314,24 @@ fn slip_detection_expectations_must_be_fractions_and_finite() {
         assert!(e.contains(&format!("s.toml:{line}:")), "{e}");
     }
 }
+
+#[test]
+fn a_sensor_preset_loads_its_figures_and_given_fields_override_them() {
+    use tactile_grasp::tactile::SensorPreset;
+    let load = |sensor: &str| {
+        let p = variant(|t| t.replacen("[grasp]", &format!("[sensor]\n{sensor}\n\n[grasp]"), 1));
+        tactile_grasp::scenario::load(&p).unwrap()
+    };
+    let s = load("preset = \"magnetic_3axis\"");
+    assert_eq!(s.spec.sensor.model(), SensorPreset::Magnetic3axis.model());
+    assert_eq!(s.spec.sensor.three_axis(), Some(true));
+    let s = load("preset = \"capacitive_fingertip\"\nnoise_std = 0.0\nadc_bits = 0");
+    let m = s.spec.sensor.model();
+    assert_eq!(m.noise_std, 0.0);
+    assert_eq!(m.adc_bits, None);
+    assert_eq!(m.rate_divisor, 20, "the preset's rate stays");
+    assert_eq!(s.spec.sensor.three_axis(), Some(false));
+    let p = variant(|t| t.replacen("[grasp]", "[sensor]\npreset = \"biotac\"\n\n[grasp]", 1));
+    let e = bad(&p);
+    assert!(e.contains("biotac") && e.contains("magnetic_3axis"), "{e}");
+}

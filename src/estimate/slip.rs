@@ -4,7 +4,9 @@
 //! default: a belief, not the truth). Coulomb friction bounds every contact's force ratio,
 //! `|f_t| / F_n ≤ μ`, so a ratio observed above μ̂ proves the belief too low: μ̂ rises to
 //! it (a loaded pad, averaged over a control period, for [`FrictionBelief::confirm_ticks`]
-//! ticks in a row, so that a noise spike cannot raise it). A belief that is too high cannot
+//! ticks in a row, so that a noise spike cannot raise it). Only pads that measure shear
+//! (3-axis) give evidence: a pressure-only pad's shear comes from its centre of pressure,
+//! which also moves when the contact rolls, and would ratchet the belief up. A belief that is too high cannot
 //! be refuted this way: the forces of a sliding contact are those of a sticking one at the
 //! same ratio.
 //!
@@ -147,7 +149,7 @@ impl SlipDetector {
 
 /// The friction belief μ̂: a prior, raised online when a contact's force ratio proves it
 /// too low (see the module documentation).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct FrictionBelief {
     /// The current belief.
     pub mu: f64,
@@ -157,18 +159,21 @@ pub struct FrictionBelief {
     pub confirm_ticks: u32,
     /// Largest belief, a physical bound (default 2).
     pub max_mu: f64,
+    /// Which pads measure shear directly (only they give evidence).
+    pub shear_pads: Vec<bool>,
     above: u32,
     evidence: f64,
 }
 
 impl FrictionBelief {
-    /// A belief starting at `prior`.
-    pub fn new(prior: f64) -> Self {
+    /// A belief starting at `prior`, with evidence from the pads flagged in `shear_pads`.
+    pub fn new(prior: f64, shear_pads: Vec<bool>) -> Self {
         FrictionBelief {
             mu: prior,
             min_force: 0.2,
             confirm_ticks: 3,
             max_mu: 2.0,
+            shear_pads,
             above: 0,
             evidence: f64::INFINITY,
         }
@@ -180,8 +185,9 @@ impl FrictionBelief {
     pub fn observe(&mut self, est: &mut [ContactEstimate]) -> bool {
         let ratio = est
             .iter()
-            .filter(|e| e.in_contact && e.f_n >= self.min_force)
-            .map(|e| e.f_t.norm() / e.f_n)
+            .zip(&self.shear_pads)
+            .filter(|(e, s)| **s && e.in_contact && e.f_n >= self.min_force)
+            .map(|(e, _)| e.f_t.norm() / e.f_n)
             .fold(0.0, f64::max);
         let mut changed = false;
         if ratio > self.mu {
@@ -271,7 +277,7 @@ mod tests {
 
     #[test]
     fn a_ratio_above_the_belief_raises_it_only_when_confirmed() {
-        let mut b = FrictionBelief::new(0.8);
+        let mut b = FrictionBelief::new(0.8, vec![true]);
         let mut est = [pad(1.0, 0.9, 0.8)];
         assert!(!b.observe(&mut est));
         let mut est = [pad(1.0, 0.7, 0.8)];
@@ -285,10 +291,10 @@ mod tests {
             }
         }
         assert!((b.mu - 0.92).abs() < 1e-12, "{}", b.mu);
-        // Light contacts do not count.
-        let mut b = FrictionBelief::new(0.8);
+        // Light contacts and pressure-only pads do not count.
+        let mut b = FrictionBelief::new(0.8, vec![true, false]);
         for _ in 0..10 {
-            b.observe(&mut [pad(0.1, 0.2, 0.8)]);
+            b.observe(&mut [pad(0.1, 0.2, 0.8), pad(1.0, 1.5, 0.8)]);
         }
         assert_eq!(b.mu, 0.8);
     }

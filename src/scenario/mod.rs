@@ -90,7 +90,7 @@ pub fn hand_with_overrides(hand: &HandModel, spec: &Scenario) -> HandModel {
         if let Some(c) = spec.sensor.cols {
             p.taxels.cols = c;
         }
-        if let Some(t) = spec.sensor.three_axis {
+        if let Some(t) = spec.sensor.three_axis() {
             p.taxels.three_axis = t;
         }
     }

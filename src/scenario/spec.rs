@@ -193,62 +193,80 @@ fn d_settle() -> f64 {
     0.5
 }
 
-/// `[sensor]`: the sensor model of every pad (every part off by default; see
-/// `tactile::SensorModel` for the meaning of each field).
+/// `[sensor]`: the sensor model of every pad: a named `preset` (default `ideal`: every
+/// part off), with any field given here overriding it (see `tactile::SensorModel` for the
+/// meaning of each field and `tactile::SensorPreset` for the presets).
 #[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct SensorSpec {
+    /// `ideal`, `capacitive_fingertip` or `magnetic_3axis` (default `ideal`).
+    pub preset: Option<crate::tactile::SensorPreset>,
     /// Relative gain spread.
-    pub gain_std: f64,
+    pub gain_std: Option<f64>,
     /// White noise, Pa.
-    pub noise_std: f64,
+    pub noise_std: Option<f64>,
     /// Bias drift, Pa/√s.
-    pub drift_std: f64,
+    pub drift_std: Option<f64>,
     /// Crosstalk fraction to each 4-neighbour.
-    pub crosstalk: f64,
-    /// ADC bits (absent: no quantisation).
+    pub crosstalk: Option<f64>,
+    /// ADC bits (0 or absent with no preset: no quantisation).
     pub adc_bits: Option<u32>,
     /// ADC full scale, Pa (default 1e6).
     pub full_scale: Option<f64>,
     /// Fraction of dead taxels.
-    pub dead_fraction: f64,
+    pub dead_fraction: Option<f64>,
     /// Fraction of stuck taxels.
-    pub stuck_fraction: f64,
+    pub stuck_fraction: Option<f64>,
     /// Value of stuck taxels, Pa.
-    pub stuck_value: f64,
+    pub stuck_value: Option<f64>,
     /// Sample every N physics steps (default 1).
     pub rate_divisor: Option<usize>,
     /// Latency, samples.
-    pub latency: usize,
+    pub latency: Option<usize>,
     /// First-order lag time constant, s.
-    pub lag_tau: f64,
+    pub lag_tau: Option<f64>,
     /// Override every pad's taxel rows (absent: the hand's).
     pub rows: Option<usize>,
     /// Override every pad's taxel columns (absent: the hand's).
     pub cols: Option<usize>,
-    /// Override every pad's 3-axis flag (absent: the hand's).
+    /// Override every pad's 3-axis flag (absent: the preset's, else the hand's).
     pub three_axis: Option<bool>,
 }
 
 impl SensorSpec {
-    /// As the runtime model.
+    /// As the runtime model: the preset's, with the fields given here applied.
     pub fn model(&self) -> SensorModel {
-        let d = SensorModel::default();
-        SensorModel {
-            gain_std: self.gain_std,
-            noise_std: self.noise_std,
-            drift_std: self.drift_std,
-            crosstalk: self.crosstalk,
-            adc_bits: self.adc_bits,
-            full_scale: self.full_scale.unwrap_or(d.full_scale),
-            dead_fraction: self.dead_fraction,
-            dead_taxels: Vec::new(),
-            stuck_fraction: self.stuck_fraction,
-            stuck_value: self.stuck_value,
-            rate_divisor: self.rate_divisor.unwrap_or(1),
-            latency: self.latency,
-            lag_tau: self.lag_tau,
+        let mut m = self.preset.map_or_else(SensorModel::default, |p| p.model());
+        let set = |dst: &mut f64, v: Option<f64>| {
+            if let Some(v) = v {
+                *dst = v;
+            }
+        };
+        set(&mut m.gain_std, self.gain_std);
+        set(&mut m.noise_std, self.noise_std);
+        set(&mut m.drift_std, self.drift_std);
+        set(&mut m.crosstalk, self.crosstalk);
+        set(&mut m.full_scale, self.full_scale);
+        set(&mut m.dead_fraction, self.dead_fraction);
+        set(&mut m.stuck_fraction, self.stuck_fraction);
+        set(&mut m.stuck_value, self.stuck_value);
+        set(&mut m.lag_tau, self.lag_tau);
+        if let Some(b) = self.adc_bits {
+            m.adc_bits = (b > 0).then_some(b);
         }
+        if let Some(r) = self.rate_divisor {
+            m.rate_divisor = r;
+        }
+        if let Some(l) = self.latency {
+            m.latency = l;
+        }
+        m
+    }
+
+    /// The pads' 3-axis flag: given here, else the preset's (`None`: the hand's).
+    pub fn three_axis(&self) -> Option<bool> {
+        self.three_axis
+            .or_else(|| self.preset.and_then(|p| p.three_axis()))
     }
 }
 
@@ -1403,6 +1421,10 @@ impl Scenario {
         if let Some(mu) = self.controller.mu {
             estimator.mu = mu;
         }
+        // The robot knows its sensor's noise from the datasheet: pressures below 3 σ are
+        // not contact (otherwise rectified noise over every taxel reads as force).
+        let sensor = self.sensor.model();
+        estimator.pressure_threshold = 3.0 * sensor.noise_std;
         Ok(TrialConfig {
             world: WorldConfig {
                 dt: w.dt,
@@ -1413,7 +1435,7 @@ impl Scenario {
                 hand_friction: w.hand_friction,
                 ..Default::default()
             },
-            sensor: self.sensor.model(),
+            sensor,
             estimator,
             slip_detector: Default::default(),
             seed: self.seed,

@@ -2,10 +2,12 @@
 //! physics, and the sensor model that corrupts them.
 
 mod layout;
+mod preset;
 mod sensor;
 mod synthesis;
 
 pub use layout::{Taxel, TaxelLayout};
+pub use preset::{Provenance, SensorPreset};
 pub use sensor::{PadSensor, Reading, SensorModel, pad_seed};
 pub use synthesis::{PadGeometry, PadLoad, PadMap, Synthesizer};
 
