@@ -18,7 +18,15 @@ pub use qp::{LocalQp, QpData, QpSolution, QpStatus};
 
 use crate::estimate::ContactEstimate;
 
-/// What a controller is given at a control tick.
+/// What a controller is given at a control tick: what a real robot has, nothing more.
+/// The only friction it carries is the belief μ̂ inside the estimates' γ and h; the
+/// object's true friction, the world and its ground truth are out of reach:
+///
+/// ```compile_fail
+/// fn peek(input: &tactile_grasp::refine::ControlInput) -> f64 {
+///     input.truth.pads[0].contact.friction // no such field: a controller cannot see truth
+/// }
+/// ```
 #[derive(Clone, Copy, Debug)]
 pub struct ControlInput<'a> {
     /// Time since the start of the trial's main phase, s.

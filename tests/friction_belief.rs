@@ -1,0 +1,67 @@
+//! Issue 12, part 5: the controller does not know the true friction.
+//!
+//! By type: a controller gets a `ControlInput` (time, joint angles, targets, the pads'
+//! estimates, the plan) and nothing else; the compile-fail example on
+//! `refine::ControlInput` shows ground truth is out of its reach. By behaviour, here: the
+//! friction belief μ̂ starts at the prior whatever the truth, and the evidence it learns
+//! from (force ratios, a Coulomb lower bound) can raise it towards the truth but never
+//! past it.
+
+use tactile_grasp::grasp::GraspSetup;
+use tactile_grasp::model::HandModel;
+use tactile_grasp::refine::{ControllerConfig, by_name};
+use tactile_grasp::runner::{Perturbation, TrialConfig, TrialOutcome, run_trial};
+
+/// The open-loop pinch of the cube under a vertical pull ramped in 0.05 N steps every
+/// 0.1 s (the staircase), with prior `prior` and the object's true friction `mu`.
+fn staircase(prior: f64, mu: f64) -> TrialOutcome {
+    let hand = HandModel::load("assets/hands/four_finger/hand.toml").unwrap();
+    let mut setup = GraspSetup::four_finger_cube(&hand).unwrap();
+    setup.object.friction = mu;
+    let pitches = tactile_grasp::tactile::pad_pitches(&hand);
+    let mut cfg = TrialConfig {
+        duration: 5.0,
+        perturbations: (0..48)
+            .map(|k| Perturbation::Force {
+                start: 0.2 + 0.1 * k as f64,
+                end: 5.0,
+                force: nalgebra::Vector3::new(0.0, 0.0, -0.05),
+            })
+            .collect(),
+        ..Default::default()
+    };
+    cfg.estimator.mu = prior;
+    let mut c = by_name("open-loop", &hand, &pitches, &ControllerConfig::default()).unwrap();
+    run_trial(&hand, &setup, &cfg, c.as_mut()).unwrap()
+}
+
+#[test]
+fn the_belief_rises_towards_the_true_friction_but_never_past_it() {
+    for (prior, mu) in [(0.5, 0.8), (0.6, 1.0), (0.8, 0.8)] {
+        let o = staircase(prior, mu);
+        eprintln!("prior {prior}, truth {mu}: belief {:.4}", o.mu_belief);
+        assert!(o.mu_belief >= prior, "the belief fell below the prior");
+        assert!(
+            o.mu_belief <= mu * 1.01,
+            "prior {prior}, truth {mu}: the belief {} passed the truth",
+            o.mu_belief
+        );
+        if prior < mu {
+            // The pull saturates the pinch: the evidence reaches the truth.
+            assert!(
+                o.mu_belief >= 0.97 * mu,
+                "prior {prior}, truth {mu}: the belief stopped at {}",
+                o.mu_belief
+            );
+        }
+    }
+}
+
+#[test]
+fn a_belief_above_the_truth_is_not_corrected_by_forces_alone() {
+    // The documented limit: a sliding contact's forces are those of a sticking one at the
+    // same ratio, so nothing refutes a belief that is too high.
+    let o = staircase(0.8, 0.6);
+    assert_eq!(o.mu_belief, 0.8);
+    assert_eq!(o.slip_score.detected, 0, "{:?}", o.slip_score);
+}
