@@ -158,6 +158,12 @@ pub struct GraspSetup {
     pub grasp: DVector<f64>,
     /// Close each finger until its pad touches, then squeeze (instead of `grasp`).
     pub close_until_contact: Option<CloseUntilContact>,
+    /// The object as the grasp was planned for (nominal pose and size), when the real one
+    /// differs (`None`: as planned).
+    pub planned_object: Option<ObjectSpec>,
+    /// Plan from the model ([`GraspSetup::model_plan`]) instead of recording the settled
+    /// grasp (default false).
+    pub plan_from_model: bool,
 }
 
 /// The closing strategy "close each finger until its pad touches, then squeeze": each
@@ -175,7 +181,110 @@ pub struct CloseUntilContact {
     pub pads: Vec<usize>,
 }
 
+/// How far the planned pad may be from the nominal object at the end of the closing path
+/// and still be part of the plan, m (5 mm).
+pub const PLAN_GAP: f64 = 0.005;
+
 impl GraspSetup {
+    /// The grasp as planned, from the model (a kinematic planner's view, no physics): the
+    /// fingers close along the straight joint-space path from the open pose to the grasp
+    /// targets towards the object at its nominal pose and size (`planned_object`, else
+    /// `object`). A pad's planned contact is where its sensing surface first touches the
+    /// object along that path (its taxel nearest the object, projected onto the surface),
+    /// and its planned normal the pad's outward normal there. A pad whose surface stays
+    /// farther than [`PLAN_GAP`] from the object is not part of the plan. `None` for a
+    /// close-until-contact grasp, which has no planned targets: its plan is recorded from
+    /// the estimates once it has closed.
+    pub fn model_plan(
+        &self,
+        hand: &HandModel,
+    ) -> Result<Option<crate::refine::GraspPlan>, crate::sim::SimError> {
+        use crate::convert::{point_from_glam, point_to_glam};
+        use nalgebra::{Point3, Vector3};
+        if self.close_until_contact.is_some() {
+            return Ok(None);
+        }
+        let nominal = self.planned_object.as_ref().unwrap_or(&self.object);
+        let placement = HandPlacement {
+            pose: self.placement.pose,
+            ..Default::default()
+        };
+        let mut world = World::new(&WorldConfig::default(), hand, &placement)?;
+        let o = world.add_object(nominal)?;
+        let (shape, obj_pose) = world.object_geometry(o);
+        let palm = self.placement.pose;
+        let palm_inv = palm.inverse();
+        let kin = crate::model::Kinematics::new(hand);
+        let open = self
+            .placement
+            .q0
+            .clone()
+            .unwrap_or_else(|| hand.poses["open"].clone());
+        // The nearest taxel of pad `p` at path fraction `s`: (signed distance, object
+        // surface point, pad outward normal), palm frame.
+        let layouts: Vec<_> = hand
+            .pads
+            .iter()
+            .map(|p| crate::tactile::TaxelLayout::new(&p.shape, &p.taxels))
+            .collect();
+        let nearest = |p: usize, s: f64| -> (f64, Point3<f64>, Vector3<f64>) {
+            let q = &open + (&self.grasp - &open) * s;
+            let poses = kin.poses(q.as_slice());
+            let pad = &hand.pads[p];
+            let pad_pose = poses.bodies[pad.body] * pad.pose_in_body;
+            let mut best = (f64::INFINITY, Point3::origin(), Vector3::z());
+            for t in &layouts[p].taxels {
+                let x = palm * (pad_pose * t.position);
+                let proj = shape.project_point(&obj_pose, point_to_glam(&x), false);
+                let surf = point_from_glam(proj.point);
+                let d = (x - surf).norm();
+                let signed = if proj.is_inside { -d } else { d };
+                if signed < best.0 {
+                    best = (signed, palm_inv * surf, pad_pose.rotation * t.normal);
+                }
+            }
+            best
+        };
+        let mut c_des = Vec::with_capacity(hand.pads.len());
+        let mut n_des = Vec::with_capacity(hand.pads.len());
+        for p in 0..hand.pads.len() {
+            let end = nearest(p, 1.0);
+            if end.0 > PLAN_GAP {
+                c_des.push(None);
+                n_des.push(end.2);
+                continue;
+            }
+            // First touch along the path: march, then bisect.
+            let steps = 100;
+            let mut hit = None;
+            for k in 0..=steps {
+                let s = k as f64 / steps as f64;
+                if nearest(p, s).0 <= 0.0 {
+                    hit = Some(s);
+                    break;
+                }
+            }
+            let at = match hit {
+                None => end,
+                Some(s1) => {
+                    let (mut lo, mut hi) = ((s1 - 1.0 / steps as f64).max(0.0), s1);
+                    for _ in 0..30 {
+                        let mid = 0.5 * (lo + hi);
+                        if nearest(p, mid).0 <= 0.0 {
+                            hi = mid;
+                        } else {
+                            lo = mid;
+                        }
+                    }
+                    nearest(p, hi)
+                }
+            };
+            c_des.push(Some(at.1));
+            n_des.push(at.2);
+        }
+        Ok(Some(crate::refine::GraspPlan { c_des, n_des }))
+    }
+
     /// The four-finger hand (`assets/hands/four_finger`) pinching a 5 cm, 100 g cube:
     /// palm 15.5 cm above the table, pose `pinch_cube50`.
     pub fn four_finger_cube(hand: &HandModel) -> Option<Self> {
@@ -193,6 +302,8 @@ impl GraspSetup {
             object: cube,
             grasp: hand.poses.get("pinch_cube50")?.clone(),
             close_until_contact: None,
+            planned_object: None,
+            plan_from_model: false,
         })
     }
 
@@ -218,6 +329,8 @@ impl GraspSetup {
             },
             grasp: hand.poses.get("pinch_sphere60")?.clone(),
             close_until_contact: None,
+            planned_object: None,
+            plan_from_model: false,
         })
     }
 
@@ -250,6 +363,8 @@ impl GraspSetup {
             },
             grasp,
             close_until_contact: None,
+            planned_object: None,
+            plan_from_model: false,
         })
     }
 

@@ -110,6 +110,7 @@ pub fn summary(
                 "max_delay_s": o.slip_score.max_delay,
             },
             "mu_belief": o.mu_belief,
+            "plan_error_mm": o.plan_error.map(|e| e * 1e3),
         },
         "estimation": est,
         "versions": {

@@ -268,6 +268,10 @@ pub struct TrialOutcome {
     pub slip_score: SlipScore,
     /// The friction belief μ̂ at the end (the prior, raised online by the evidence).
     pub mu_belief: f64,
+    /// At the end, the mean distance between each planned pad's true contact point and its
+    /// planned contact, m (`None`: no planned pad in contact). With the plan from the model
+    /// it measures how far the executed grasp is from the planned one.
+    pub plan_error: Option<f64>,
     /// Records, one per control tick.
     pub ticks: Vec<TickRecord>,
     /// The averaged estimates of every pad at every tick, ticks × pads (see
@@ -479,7 +483,12 @@ impl<'a> Trial<'a> {
             perception.update(&q, tactile.readings());
         }
         cfg.outcome.validate()?;
-        let plan = GraspPlan::from_estimates(perception.estimates());
+        let model_plan = if setup.plan_from_model {
+            setup.model_plan(hand)?
+        } else {
+            None
+        };
+        let plan = model_plan.unwrap_or_else(|| GraspPlan::from_estimates(perception.estimates()));
         let palm0 = world.palm_pose();
         let obj0 = palm0.inverse() * world.object_pose(obj);
         let pads0 = pad_origins(hand, &world);
@@ -790,6 +799,19 @@ impl<'a> Trial<'a> {
             displacement: self.final_slip,
         };
         let outcome = self.cfg.outcome.classify(&end);
+        let palm_inv = self.world.palm_pose().inverse();
+        let errs: Vec<f64> = self
+            .plan
+            .c_des
+            .iter()
+            .zip(&self.truth.pads)
+            .filter_map(|(c, t)| {
+                let c = c.as_ref()?;
+                (t.in_contact && t.contact.normal_force > 0.0)
+                    .then(|| (palm_inv * t.contact.point - c).norm())
+            })
+            .collect();
+        let plan_error = (!errs.is_empty()).then(|| errs.iter().sum::<f64>() / errs.len() as f64);
         let recovered = self
             .perturb_times
             .iter()
@@ -814,6 +836,7 @@ impl<'a> Trial<'a> {
             slip_confusion: self.confusion,
             slip_score: SlipScore::of(&self.tick_errors, pads, self.dt * self.rate as f64),
             mu_belief: self.belief.mu,
+            plan_error,
             ticks: self.ticks,
             tick_estimates: self.tick_estimates,
             tick_errors: self.tick_errors,

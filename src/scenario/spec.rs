@@ -181,6 +181,22 @@ pub struct GraspSpec {
     /// Settling time after the table is removed, s (default 0.5).
     #[serde(default = "d_settle")]
     pub settle_time: f64,
+    /// Where the plan comes from: `"model"`, the grasp as planned (the pads' first contacts
+    /// with the object at its nominal pose and size along the closing path), or
+    /// `"settled"`, the executed grasp once it has settled (default `"settled"`).
+    #[serde(default)]
+    pub plan: PlanSource,
+}
+
+/// Where a trial's plan comes from (`[grasp] plan`).
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum PlanSource {
+    /// The grasp as planned, from the model (`GraspSetup::model_plan`).
+    Model,
+    /// The executed grasp, recorded from the estimates after settling.
+    #[default]
+    Settled,
 }
 
 fn d_close() -> f64 {
@@ -1303,6 +1319,15 @@ impl Scenario {
     pub fn object(&self) -> Result<ObjectSpec, String> {
         to_object(&self.object)
     }
+
+    /// The object as the grasp was planned for: its nominal pose (no `pose_error`) and
+    /// size (`scale` 1).
+    pub fn planned_object(&self) -> Result<ObjectSpec, String> {
+        let mut nominal = self.object.clone();
+        nominal.pose_error = PoseSpec::default();
+        nominal.scale = 1.0;
+        to_object(&nominal)
+    }
 }
 
 /// An `[object]` table as the simulator takes it (meshes are loaded here).
@@ -1406,6 +1431,8 @@ impl Scenario {
             object: self.object()?,
             grasp: q,
             close_until_contact,
+            planned_object: Some(self.planned_object()?),
+            plan_from_model: self.grasp.plan == PlanSource::Model,
         })
     }
 
