@@ -9,7 +9,7 @@ fn setup_with_error(dy: f64, yaw: f64) -> (HandModel, GraspSetup) {
     let hand = HandModel::load("assets/hands/four_finger/hand.toml").unwrap();
     let mut s = GraspSetup::four_finger_cube(&hand).unwrap();
     s.planned_object = Some(s.object.clone());
-    s.object.pose = s.object.pose * Isometry3::new(Vector3::new(0.0, dy, 0.0), Vector3::z() * yaw);
+    s.object.pose *= Isometry3::new(Vector3::new(0.0, dy, 0.0), Vector3::z() * yaw);
     s.plan_from_model = true;
     (hand, s)
 }
