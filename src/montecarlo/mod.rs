@@ -272,6 +272,15 @@ fn run_controller(path: &Path, spec: Scenario, hand: &HandModel) -> ControllerRe
                         .iter()
                         .map(|(k, v)| (k.name().to_string(), *v))
                         .collect(),
+                    slip_flag: SlipFlagCounts {
+                        tp: o.slip_score.confusion.true_positive,
+                        fp: o.slip_score.confusion.false_positive,
+                        fn_: o.slip_score.confusion.false_negative,
+                        episodes: o.slip_score.episodes,
+                        detected: o.slip_score.detected,
+                        // To the microsecond, like the recovery times.
+                        median_delay: o.slip_score.median_delay.map(|d| (d * 1e6).round() / 1e6),
+                    },
                 }),
             }
         }
@@ -336,6 +345,26 @@ pub struct TrialMetrics {
     pub failed_checks: Vec<String>,
     /// Controller statuses, counted.
     pub statuses: BTreeMap<String, u64>,
+    /// The slip flag against true slip over the trial.
+    #[serde(default)]
+    pub slip_flag: SlipFlagCounts,
+}
+
+/// One trial's slip flag against true slip (per pad per tick).
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct SlipFlagCounts {
+    /// Flagged and sliding.
+    pub tp: u64,
+    /// Flagged, not sliding.
+    pub fp: u64,
+    /// Not flagged, sliding.
+    pub fn_: u64,
+    /// Episodes of true slip.
+    pub episodes: u64,
+    /// Episodes flagged during them.
+    pub detected: u64,
+    /// Median detection delay over the detected episodes, s.
+    pub median_delay: Option<f64>,
 }
 
 /// How to show progress.
@@ -695,6 +724,17 @@ pub struct ControllerStats {
     pub recovery_time: Option<Spread>,
     /// Trials where the margin never came back after the first perturbation.
     pub never_recovered: u64,
+    /// Slip flag precision pooled over every pad-tick of every trial (`None`: nothing
+    /// flagged).
+    pub slip_precision: Option<f64>,
+    /// Slip flag recall, pooled likewise (`None`: nothing slid).
+    pub slip_recall: Option<f64>,
+    /// Episodes of true slip, over all trials.
+    pub slip_episodes: u64,
+    /// Of those, detected.
+    pub slip_detected: u64,
+    /// Per-trial median detection delays, s.
+    pub slip_delay: Option<Spread>,
 }
 
 /// A paired comparison of two controllers over the same trials.
@@ -861,6 +901,21 @@ pub fn summarize(info: &StudyInfo, records: &[&TrialRecord]) -> Summary {
                     .iter()
                     .filter(|m| matches!(first_p(m), Some(None)))
                     .count() as u64,
+                slip_precision: {
+                    let (tp, fp) = outs
+                        .iter()
+                        .fold((0, 0), |(a, b), m| (a + m.slip_flag.tp, b + m.slip_flag.fp));
+                    (tp + fp > 0).then(|| tp as f64 / (tp + fp) as f64)
+                },
+                slip_recall: {
+                    let (tp, fn_) = outs.iter().fold((0, 0), |(a, b), m| {
+                        (a + m.slip_flag.tp, b + m.slip_flag.fn_)
+                    });
+                    (tp + fn_ > 0).then(|| tp as f64 / (tp + fn_) as f64)
+                },
+                slip_episodes: outs.iter().map(|m| m.slip_flag.episodes).sum(),
+                slip_detected: outs.iter().map(|m| m.slip_flag.detected).sum(),
+                slip_delay: Spread::of(outs.iter().filter_map(|m| m.slip_flag.median_delay)),
             }
         })
         .collect();
@@ -999,6 +1054,20 @@ pub fn table(s: &Summary) -> String {
                 None => "-".into(),
             },
             c.errors
+        ));
+    }
+    let pct = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{:.0}%", v * 100.0));
+    for c in &s.controllers {
+        out.push_str(&format!(
+            "{:<10} slip flag: precision {}, recall {}, {}/{} episodes detected, delay p50 {}\n",
+            c.controller,
+            pct(c.slip_precision),
+            pct(c.slip_recall),
+            c.slip_detected,
+            c.slip_episodes,
+            c.slip_delay
+                .as_ref()
+                .map_or("-".to_string(), |d| format!("{:.0} ms", d.median * 1e3)),
         ));
     }
     for p in &s.paired {
