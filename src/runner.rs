@@ -902,6 +902,8 @@ struct Accum {
     normal: Vector3<f64>,
     f_t: Vector3<f64>,
     lit: usize,
+    mu_seen: f64,
+    mu_seen_n: usize,
 }
 
 impl Accum {
@@ -915,6 +917,10 @@ impl Accum {
             self.normal += e.normal;
             self.f_t += e.f_t;
             self.lit += e.lit;
+            if let Some(m) = e.mu_seen {
+                self.mu_seen += m;
+                self.mu_seen_n += 1;
+            }
         }
     }
 
@@ -939,6 +945,9 @@ impl Accum {
                 h: crate::estimate::slip_indicator(mu, f_n, f_t.norm()),
                 lit: self.lit / self.contact,
                 slip: false,
+                // Seen in most of the period's samples in contact.
+                mu_seen: (self.mu_seen_n * 2 > self.contact)
+                    .then(|| self.mu_seen / self.mu_seen_n as f64),
             };
         }
         *self = Accum::default();

@@ -163,13 +163,13 @@ fn qp_holds_a_payload_for_six_seconds_instead_of_squeezing_it_out() {
             .unwrap_or(0);
         assert!(holds > 300, "hold ticks {holds} of 600");
     }
-    // The reference squeezes the cube out of place (it was ejected before the pads' sensing
-    // surfaces were told apart from the rest of the fingertip links; today it is pushed
-    // beyond held_within).
+    // The reference squeezes the cube out of the grasp or out of place (it was ejected
+    // before the pads' sensing surfaces were told apart from the rest of the fingertip
+    // links; since, it is lost or pushed beyond held_within).
     let without = run(0, creeping);
     assert!(
-        without.max_slip > 10e-3,
-        "the reference (no stall detection) kept the cube within {:.2} mm",
+        !without.held || without.max_slip > 10e-3,
+        "the reference (no stall detection) held, within {:.2} mm",
         without.max_slip * 1e3
     );
 }

@@ -3,9 +3,9 @@
 //! By type: a controller gets a `ControlInput` (time, joint angles, targets, the pads'
 //! estimates, the plan) and nothing else; the compile-fail example on
 //! `refine::ControlInput` shows ground truth is out of its reach. By behaviour, here: the
-//! friction belief μ̂ starts at the prior whatever the truth, and the evidence it learns
-//! from (force ratios, a Coulomb lower bound) can raise it towards the truth but never
-//! past it.
+//! friction belief μ̂ starts at the prior, whatever the truth, and learns the truth only
+//! from what the 3-axis pads report (the slipping annulus at the edge of each contact,
+//! and force ratios as a lower bound), from above and from below.
 
 use tactile_grasp::grasp::GraspSetup;
 use tactile_grasp::model::HandModel;
@@ -36,32 +36,19 @@ fn staircase(prior: f64, mu: f64) -> TrialOutcome {
 }
 
 #[test]
-fn the_belief_rises_towards_the_true_friction_but_never_past_it() {
-    for (prior, mu) in [(0.5, 0.8), (0.6, 1.0), (0.8, 0.8)] {
+fn the_belief_converges_to_the_true_friction_from_above_and_below() {
+    for (prior, mu) in [(0.5, 0.8), (0.6, 1.0), (0.8, 0.6), (0.8, 0.8), (1.2, 0.5)] {
         let o = staircase(prior, mu);
         eprintln!("prior {prior}, truth {mu}: belief {:.4}", o.mu_belief);
-        assert!(o.mu_belief >= prior, "the belief fell below the prior");
         assert!(
-            o.mu_belief <= mu * 1.01,
-            "prior {prior}, truth {mu}: the belief {} passed the truth",
+            (o.mu_belief - mu).abs() <= 0.02 * mu,
+            "prior {prior}, truth {mu}: the belief ended at {}",
             o.mu_belief
         );
-        if prior < mu {
-            // The pull saturates the pinch: the evidence reaches the truth.
-            assert!(
-                o.mu_belief >= 0.97 * mu,
-                "prior {prior}, truth {mu}: the belief stopped at {}",
-                o.mu_belief
-            );
+        // With the belief right, the slip flag catches the slide (at μ = 1 the pull never
+        // exceeds the pinch's capacity: nothing slides).
+        if o.slip_score.episodes > 0 {
+            assert!(o.slip_score.detected >= 1, "{:?}", o.slip_score);
         }
     }
-}
-
-#[test]
-fn a_belief_above_the_truth_is_not_corrected_by_forces_alone() {
-    // The documented limit: a sliding contact's forces are those of a sticking one at the
-    // same ratio, so nothing refutes a belief that is too high.
-    let o = staircase(0.8, 0.6);
-    assert_eq!(o.mu_belief, 0.8);
-    assert_eq!(o.slip_score.detected, 0, "{:?}", o.slip_score);
 }

@@ -270,6 +270,7 @@ fn contacts(hand: &HandModel) -> (Vec<ContactEstimate>, GraspPlan, Vec<f64>) {
                 h: -0.025,
                 lit: 12,
                 slip: false,
+                mu_seen: None,
             }
         })
         .collect();

@@ -89,6 +89,9 @@ pub struct ContactEstimate {
     /// Slip flag of the [`SlipDetector`] (set per control tick; false in per-sample
     /// estimates).
     pub slip: bool,
+    /// The friction coefficient the pad sees at the edge of its contact (3-axis pads), when
+    /// it sees one: see [`edge_friction`] (`None`: no slipping annulus in view).
+    pub mu_seen: Option<f64>,
 }
 
 impl Default for ContactEstimate {
@@ -104,8 +107,50 @@ impl Default for ContactEstimate {
             h: -1.0,
             lit: 0,
             slip: false,
+            mu_seen: None,
         }
     }
+}
+
+/// Least share of the peak pressure for a taxel's traction ratio to be trusted (20%).
+pub const EDGE_MIN_PRESSURE: f64 = 0.2;
+/// Taxels within this fraction of the largest ratio count as on the plateau (3%).
+pub const EDGE_PLATEAU: f64 = 0.03;
+/// The plateau must span this ratio of pressures (2): equal ratios at equal pressures
+/// are a ring of sticking taxels, equal ratios across pressures a slipping annulus.
+pub const EDGE_SPREAD: f64 = 2.0;
+
+/// The friction coefficient a 3-axis pad sees at the edge of its contact. Under a
+/// tangential load a contact sticks in its interior and slips in an annulus at its edge
+/// (Cattaneo–Mindlin), where each taxel's traction is at its local limit, `|τ_k| = μ σ_k`;
+/// inside, the ratio `|τ_k| / σ_k` is lower and grows with the distance from the centre,
+/// that is as the pressure falls. So when the taxels with the largest ratio (within
+/// [`EDGE_PLATEAU`]) span a range of pressures ([`EDGE_SPREAD`]), they are the annulus
+/// and their mean ratio is μ. Taxels below [`EDGE_MIN_PRESSURE`] of the peak are too noisy
+/// to trust. `None` when no such plateau is seen (full stick, or too few taxels).
+pub fn edge_friction(pressure: &[f64], shear: &[Vector3<f64>]) -> Option<f64> {
+    let p0 = pressure.iter().copied().fold(0.0, f64::max);
+    if p0 <= 0.0 || shear.len() != pressure.len() {
+        return None;
+    }
+    let floor = EDGE_MIN_PRESSURE * p0;
+    let ratio = |k: usize| shear[k].norm() / pressure[k];
+    let trusted = || (0..pressure.len()).filter(|&k| pressure[k] >= floor);
+    let top = trusted().map(ratio).fold(0.0, f64::max);
+    if top <= 0.0 {
+        return None;
+    }
+    let (mut n, mut sum, mut lo, mut hi) = (0, 0.0, f64::INFINITY, 0.0_f64);
+    for k in trusted() {
+        let r = ratio(k);
+        if r >= (1.0 - EDGE_PLATEAU) * top {
+            n += 1;
+            sum += r;
+            lo = lo.min(pressure[k]);
+            hi = hi.max(pressure[k]);
+        }
+    }
+    (n >= 3 && hi >= EDGE_SPREAD * lo).then(|| sum / n as f64)
 }
 
 /// Friction margin `γ = μ F_n − |f_t|` (lesson §1).
@@ -348,6 +393,11 @@ impl PadEstimator {
             h,
             lit,
             slip: false,
+            mu_seen: if self.in_contact && self.three_axis {
+                edge_friction(&self.weights[..n], shears)
+            } else {
+                None
+            },
         }
     }
 }
@@ -488,5 +538,54 @@ mod hysteresis_tests {
         let seq = [0.03, 0.06, 0.03, 0.021, 0.019, 0.03, 0.05];
         let flags: Vec<bool> = seq.iter().map(|f| at(*f)).collect();
         assert_eq!(flags, [false, true, true, true, false, false, true]);
+    }
+}
+
+#[cfg(test)]
+mod edge_friction_tests {
+    use super::edge_friction;
+    use crate::tactile::{Taxel, partial_slip_traction};
+    use nalgebra::{Point3, Vector3};
+
+    /// A Hertzian map on an 8 × 8 grid of 1.5 mm cells (a fingertip pad's resolution).
+    fn map() -> (Vec<f64>, Vec<Taxel>) {
+        let (mut p, mut t) = (Vec::new(), Vec::new());
+        for i in 0..8 {
+            for j in 0..8 {
+                let (x, y) = ((i as f64 - 3.5) * 1.5e-3, (j as f64 - 3.5) * 1.5e-3);
+                let r2 = (x * x + y * y) / (5.5e-3_f64).powi(2);
+                p.push(8e4 * (1.0 - r2).max(0.0).sqrt());
+                t.push(Taxel {
+                    position: Point3::new(x, y, 0.0),
+                    normal: Vector3::z(),
+                    area: 2.25e-6,
+                });
+            }
+        }
+        (p, t)
+    }
+
+    #[test]
+    fn the_slipping_annulus_reads_the_friction_and_full_stick_reads_nothing() {
+        let (p, t) = map();
+        let f_n: f64 = p.iter().zip(&t).map(|(p, t)| p * t.area).sum();
+        let mut tau = Vec::new();
+        for mu in [0.4, 0.8, 1.2] {
+            // 70% of the capacity: the annulus covers the rings at 27%, 62% and 73% of the
+            // peak pressure (at 50% it covers only the 27% ring on this coarse grid, and
+            // one ring is not a plateau across pressures).
+            partial_slip_traction(&p, &t, mu, 0.7 * mu * f_n, &mut tau);
+            let shear: Vec<_> = tau.iter().map(|v| Vector3::new(*v, 0.0, 0.0)).collect();
+            let seen = edge_friction(&p, &shear).expect("an annulus in view");
+            assert!((seen - mu).abs() < 0.01 * mu, "mu {mu}: seen {seen}");
+            // 2% of it: the annulus lies in the edge taxels only, too light to trust.
+            partial_slip_traction(&p, &t, mu, 0.02 * mu * f_n, &mut tau);
+            let shear: Vec<_> = tau.iter().map(|v| Vector3::new(*v, 0.0, 0.0)).collect();
+            assert_eq!(edge_friction(&p, &shear), None, "mu {mu} at 2% of capacity");
+        }
+        // Shear in proportion to pressure, as at gross slip (every taxel at its limit): the
+        // plateau spans every pressure and reads that ratio.
+        let shear: Vec<_> = p.iter().map(|v| Vector3::new(0.3 * v, 0.0, 0.0)).collect();
+        assert!((edge_friction(&p, &shear).unwrap() - 0.3).abs() < 1e-9);
     }
 }

@@ -1,14 +1,13 @@
 //! Slip detection and the friction belief, from tactile estimates only.
 //!
 //! **The friction belief μ̂.** The estimator starts from a prior (`[controller] mu`, 0.8 by
-//! default: a belief, not the truth). Coulomb friction bounds every contact's force ratio,
-//! `|f_t| / F_n ≤ μ`, so a ratio observed above μ̂ proves the belief too low: μ̂ rises to
-//! it (a loaded pad, averaged over a control period, for [`FrictionBelief::confirm_ticks`]
-//! ticks in a row, so that a noise spike cannot raise it). Only pads that measure shear
-//! (3-axis) give evidence: a pressure-only pad's shear comes from its centre of pressure,
-//! which also moves when the contact rolls, and would ratchet the belief up. A belief that is too high cannot
-//! be refuted this way: the forces of a sliding contact are those of a sticking one at the
-//! same ratio.
+//! default: a belief, not the truth) and learns from what the 3-axis pads report. A pad
+//! that sees the slipping annulus at the edge of its contact measures μ itself
+//! ([`super::edge_friction`]): when one does for [`FrictionBelief::confirm_ticks`] ticks in
+//! a row, μ̂ becomes the median of the pads' sightings, up or down. Otherwise Coulomb's
+//! bound `|f_t| / F_n ≤ μ` only raises it: a ratio above μ̂ (a loaded pad, period means,
+//! `confirm_ticks` in a row) proves it low. Pressure-only pads give no evidence: their shear
+//! is inferred from the centre of pressure, which also moves when the contact rolls.
 //!
 //! **The slip flag.** A sliding Coulomb contact sits on its cone, `h = 0`, never above.
 //! A pad is *on its cone* when `h > −θ`, with `θ = max(cone_margin, noise_factor · σ_h)`:
@@ -161,6 +160,7 @@ pub struct FrictionBelief {
     pub max_mu: f64,
     /// Which pads measure shear directly (only they give evidence).
     pub shear_pads: Vec<bool>,
+    seen_ticks: u32,
     above: u32,
     evidence: f64,
 }
@@ -174,15 +174,50 @@ impl FrictionBelief {
             confirm_ticks: 3,
             max_mu: 2.0,
             shear_pads,
+            seen_ticks: 0,
             above: 0,
             evidence: f64::INFINITY,
         }
     }
 
-    /// One control tick's estimates (averaged over the period): raises μ̂ when the
+    /// One control tick's estimates (averaged over the period): moves μ̂ when the
     /// evidence says so, and rewrites every estimate's γ and h at the current μ̂. Returns
     /// whether μ̂ changed.
+    ///
+    /// Two kinds of evidence. A pad that sees the friction at the edge of its contact
+    /// (`mu_seen`, a slipping annulus: see [`super::edge_friction`]) measures μ itself:
+    /// when one does for `confirm_ticks` ticks in a row, μ̂ becomes the median of the pads'
+    /// sightings, up or down. Otherwise the force ratios bound it from below.
     pub fn observe(&mut self, est: &mut [ContactEstimate]) -> bool {
+        let mut seen = [0.0_f64; crate::model::MAX_PADS];
+        let mut n_seen = 0;
+        for (e, s) in est.iter().zip(&self.shear_pads) {
+            if let (true, true, Some(m)) = (*s, e.in_contact && e.f_n >= self.min_force, e.mu_seen)
+                && n_seen < seen.len()
+            {
+                seen[n_seen] = m;
+                n_seen += 1;
+            }
+        }
+        if n_seen > 0 {
+            self.seen_ticks += 1;
+            if self.seen_ticks >= self.confirm_ticks {
+                let s = &mut seen[..n_seen];
+                s.sort_by(f64::total_cmp);
+                let median = s[n_seen / 2];
+                let mu = median.clamp(1e-3, self.max_mu);
+                self.above = 0;
+                self.evidence = f64::INFINITY;
+                if (mu - self.mu).abs() > 1e-12 {
+                    self.mu = mu;
+                    self.rewrite(est);
+                    return true;
+                }
+                return false;
+            }
+        } else {
+            self.seen_ticks = 0;
+        }
         let ratio = est
             .iter()
             .zip(&self.shear_pads)
@@ -205,13 +240,18 @@ impl FrictionBelief {
             self.evidence = f64::INFINITY;
         }
         if changed {
-            for e in est.iter_mut().filter(|e| e.in_contact) {
-                let ft = e.f_t.norm();
-                e.gamma = friction_margin(self.mu, e.f_n, ft);
-                e.h = slip_indicator(self.mu, e.f_n, ft);
-            }
+            self.rewrite(est);
         }
         changed
+    }
+
+    /// Every estimate's γ and h at the current μ̂.
+    fn rewrite(&self, est: &mut [ContactEstimate]) {
+        for e in est.iter_mut().filter(|e| e.in_contact) {
+            let ft = e.f_t.norm();
+            e.gamma = friction_margin(self.mu, e.f_n, ft);
+            e.h = slip_indicator(self.mu, e.f_n, ft);
+        }
     }
 }
 

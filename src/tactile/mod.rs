@@ -9,7 +9,7 @@ mod synthesis;
 pub use layout::{Taxel, TaxelLayout};
 pub use preset::{Provenance, SensorPreset};
 pub use sensor::{PadSensor, Reading, SensorModel, pad_seed};
-pub use synthesis::{PadGeometry, PadLoad, PadMap, Synthesizer};
+pub use synthesis::{PadGeometry, PadLoad, PadMap, Synthesizer, partial_slip_traction};
 
 use crate::model::HandModel;
 use crate::sim::{GroundTruth, World};

@@ -111,6 +111,10 @@ pub struct PadLoad {
     pub normal_force: f64,
     /// Tangential force on the pad, pad frame, N.
     pub tangential_force: Vector3<f64>,
+    /// The contact's true friction coefficient (`None`: unknown; shear is then shared in
+    /// proportion to pressure). With it, 3-axis maps carry partial slip: see
+    /// [`partial_slip_traction`].
+    pub friction: Option<f64>,
 }
 
 /// Turns ground truth into taxel maps. Holds scratch buffers: no allocation per tick.
@@ -127,6 +131,7 @@ pub struct Synthesizer {
     dist_f32: Vec<f32>,
     dist: Vec<f64>,
     order: Vec<(f64, f64)>,
+    traction: Vec<f64>,
     objects: Vec<usize>,
 }
 
@@ -157,6 +162,7 @@ impl Synthesizer {
             dist_f32: vec![0.0; n],
             dist: Vec::with_capacity(n),
             order: Vec::with_capacity(n),
+            traction: Vec::with_capacity(n),
             objects: Vec::with_capacity(4),
         }
     }
@@ -184,6 +190,7 @@ impl Synthesizer {
             out.push(PadLoad {
                 normal_force: pc.normal_force,
                 tangential_force: pose.inverse_transform_vector(&ft_world),
+                friction: Some(pc.friction),
             });
         }
     }
@@ -208,6 +215,7 @@ impl Synthesizer {
             let pose64 = iso_from_glam(&pad_pose);
             let load = PadLoad {
                 normal_force: pc.contact.normal_force,
+                friction: Some(pc.contact.friction),
                 tangential_force: pose64.inverse_transform_vector(&-pc.contact.tangential_force),
             };
             let shift = self.begin(pi, &load);
@@ -312,9 +320,112 @@ impl Synthesizer {
             out.pressure[k] = k_skin * (delta - self.dist[k]).max(0.0);
         }
         if pad.grid.three_axis {
-            for k in 0..n {
-                out.shear[k] = load.tangential_force * (out.pressure[k] / f_n);
+            let ft = load.tangential_force.norm();
+            match load.friction {
+                Some(mu) if mu > 0.0 && ft > 0.0 => {
+                    let dir = load.tangential_force / ft;
+                    partial_slip_traction(
+                        &out.pressure,
+                        &pad.layout.taxels,
+                        mu,
+                        ft,
+                        &mut self.traction,
+                    );
+                    for k in 0..n {
+                        out.shear[k] = dir * self.traction[k];
+                    }
+                }
+                _ => {
+                    for k in 0..n {
+                        out.shear[k] = load.tangential_force * (out.pressure[k] / f_n);
+                    }
+                }
             }
+        }
+    }
+}
+
+/// Tangential traction magnitudes (Pa) of a contact under tangential load `f_t` (N) with
+/// friction `mu`, after Cattaneo and Mindlin: the contact sticks in its interior and slips
+/// in an annulus at its edge, where the traction is at its local limit `μ σ`. For a Hertzian
+/// pressure `p = p₀ √(1 − r²/a²)` the traction is `μ p − μ p₀ √(c²/a² − r²/a²)` inside the
+/// stick radius `c` and `μ p` outside it, with `(c/a)³ = 1 − f_t / (μ F_n)`. Written in the
+/// map's own pressures (`r²/a² = 1 − (σ/p₀)²`, `p₀` the peak), that is
+/// `τ_k = μ σ_k − μ p₀ √(max(0, s_k² − u))` with `s_k = σ_k / p₀` and `u = 1 − c²/a²`;
+/// `u` is solved so that `Σ τ_k a_k = f_t` exactly (Newton on a monotone function), so the
+/// map still carries exactly the physics' force. At `f_t ≥ μ F_n` every taxel slips.
+pub fn partial_slip_traction(
+    pressure: &[f64],
+    taxels: &[crate::tactile::Taxel],
+    mu: f64,
+    f_t: f64,
+    out: &mut Vec<f64>,
+) {
+    let n = pressure.len();
+    out.clear();
+    out.resize(n, 0.0);
+    let p0 = pressure.iter().copied().fold(0.0, f64::max);
+    let f_n: f64 = pressure.iter().zip(taxels).map(|(p, t)| p * t.area).sum();
+    if p0 <= 0.0 || f_n <= 0.0 {
+        return;
+    }
+    let cap = mu * f_n;
+    if f_t >= cap {
+        for k in 0..n {
+            out[k] = pressure[k] * f_t / f_n;
+        }
+        return;
+    }
+    // G(u) = Σ a_k √(max(0, s_k² − u)), decreasing from G(0) = F_n / p₀ to G(1) = 0; we
+    // need G(u) = (μ F_n − f_t) / (μ p₀).
+    let target = (cap - f_t) / (mu * p0);
+    let g = |u: f64| -> (f64, f64) {
+        let (mut v, mut d) = (0.0, 0.0);
+        for (p, t) in pressure.iter().zip(taxels) {
+            let s = p / p0;
+            let x = s * s - u;
+            if x > 0.0 {
+                let r = x.sqrt();
+                v += t.area * r;
+                d -= 0.5 * t.area / r.max(1e-9);
+            }
+        }
+        (v, d)
+    };
+    let (mut lo, mut hi) = (0.0_f64, 1.0_f64);
+    let mut u = 1.0 - (1.0 - f_t / cap).powf(2.0 / 3.0);
+    for _ in 0..40 {
+        let (v, d) = g(u);
+        let err = v - target;
+        if err.abs() <= 1e-12 * (1.0 + target) {
+            break;
+        }
+        if err > 0.0 {
+            lo = u;
+        } else {
+            hi = u;
+        }
+        let step = if d < 0.0 { u - err / d } else { f64::NAN };
+        u = if step.is_finite() && step > lo && step < hi {
+            step
+        } else {
+            0.5 * (lo + hi)
+        };
+        if hi - lo < 1e-15 {
+            break;
+        }
+    }
+    let mut sum = 0.0;
+    for (k, (p, t)) in pressure.iter().zip(taxels).enumerate() {
+        let s = p / p0;
+        out[k] = (mu * p - mu * p0 * (s * s - u).max(0.0).sqrt()).max(0.0);
+        sum += out[k] * t.area;
+    }
+    // Exact total (the solve leaves a rounding residual).
+    if sum > 0.0 {
+        let scale = f_t / sum;
+        for v in out.iter_mut() {
+            *v *= scale;
         }
     }
 }
@@ -713,6 +824,7 @@ mod shift_tests {
             let load = PadLoad {
                 normal_force: 4.0,
                 tangential_force: Vector3::new(ft, 0.0, 0.0),
+                friction: None,
             };
             s.map_pad(0, &Pose::IDENTITY, &[(&cube, obj)], &load, &mut map);
             let c = cop(&map, &s);
@@ -731,6 +843,85 @@ mod shift_tests {
             );
             assert!(c.x >= last);
             last = c.x;
+        }
+    }
+}
+
+#[cfg(test)]
+mod partial_slip_tests {
+    use super::partial_slip_traction;
+    use crate::tactile::Taxel;
+    use nalgebra::{Point3, Vector3};
+
+    /// A Hertzian pressure `p₀ √(1 − r²/a²)` sampled on a fine square grid.
+    fn hertz(p0: f64, a: f64, n: usize) -> (Vec<f64>, Vec<Taxel>, Vec<f64>) {
+        let h = 2.2 * a / n as f64;
+        let (mut p, mut t, mut r) = (Vec::new(), Vec::new(), Vec::new());
+        for i in 0..n {
+            for j in 0..n {
+                let x = -1.1 * a + (i as f64 + 0.5) * h;
+                let y = -1.1 * a + (j as f64 + 0.5) * h;
+                let rr = (x * x + y * y).sqrt();
+                p.push(p0 * (1.0 - (rr / a).powi(2)).max(0.0).sqrt());
+                t.push(Taxel {
+                    position: Point3::new(x, y, 0.0),
+                    normal: Vector3::z(),
+                    area: h * h,
+                });
+                r.push(rr);
+            }
+        }
+        (p, t, r)
+    }
+
+    #[test]
+    fn traction_sums_to_the_load_and_never_exceeds_the_local_friction_limit() {
+        let (p, t, _) = hertz(1e5, 0.003, 40);
+        let f_n: f64 = p.iter().zip(&t).map(|(p, t)| p * t.area).sum();
+        let mut out = Vec::new();
+        for frac in [0.05, 0.3, 0.7, 0.99, 1.0, 1.5] {
+            let f_t = frac * 0.8 * f_n;
+            partial_slip_traction(&p, &t, 0.8, f_t, &mut out);
+            let sum: f64 = out.iter().zip(&t).map(|(v, t)| v * t.area).sum();
+            assert!((sum - f_t).abs() <= 1e-9 * f_t, "{frac}: {sum} vs {f_t}");
+            if frac <= 1.0 {
+                for (k, v) in out.iter().enumerate() {
+                    assert!(*v <= 0.8 * p[k] * (1.0 + 1e-6) + 1e-9, "{frac}: taxel {k}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn on_a_hertzian_contact_the_stick_radius_follows_cattaneo_mindlin() {
+        // (c/a)³ = 1 − f_t / (μ F_n): taxels outside c carry μ p, inside less.
+        let a = 0.003;
+        let (p, t, r) = hertz(1e5, a, 80);
+        let f_n: f64 = p.iter().zip(&t).map(|(p, t)| p * t.area).sum();
+        let mu = 0.6;
+        let mut out = Vec::new();
+        for frac in [0.2_f64, 0.5, 0.8] {
+            partial_slip_traction(&p, &t, mu, frac * mu * f_n, &mut out);
+            let c = a * (1.0 - frac).cbrt();
+            for k in 0..p.len() {
+                if p[k] < 0.05 * 1e5 {
+                    continue;
+                }
+                let ratio = out[k] / (mu * p[k]);
+                if r[k] > c * 1.05 {
+                    assert!(
+                        ratio > 0.97,
+                        "{frac}: r {:.2} mm slips, ratio {ratio}",
+                        r[k] * 1e3
+                    );
+                } else if r[k] < c * 0.9 {
+                    assert!(
+                        ratio < 0.97,
+                        "{frac}: r {:.2} mm sticks, ratio {ratio}",
+                        r[k] * 1e3
+                    );
+                }
+            }
         }
     }
 }
