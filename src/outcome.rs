@@ -11,7 +11,10 @@
 //! - **True slip** of a pad: the relative tangential velocity of object and pad at its
 //!   contact points (from the bodies' velocities, force-weighted), low-passed with time
 //!   constant [`OutcomeConfig::slip_filter`]; the pad *slides* once that speed has stayed
-//!   above [`OutcomeConfig::slip_speed`] for [`OutcomeConfig::slip_min_time`]. Sliding
+//!   above [`OutcomeConfig::slip_speed`] for [`OutcomeConfig::slip_min_time`] while its
+//!   friction is saturated (`|f_t| ≥ (1 − cone_tolerance) μ F_n`: under Coulomb friction
+//!   a contact slides only on its cone; relative motion well inside it is the solver's
+//!   compliance, which grows with the speeds involved, not slip). Sliding
 //!   distance integrates the filtered speed over sliding intervals only (their qualifying
 //!   start included), so contact chatter and micro-motion below the threshold do not count.
 
@@ -33,6 +36,9 @@ pub struct OutcomeConfig {
     pub slip_min_time: f64,
     /// Time constant of the low-pass filter on the tangential velocity, s (default 0.002).
     pub slip_filter: f64,
+    /// How far inside its friction cone a contact may be and still count as sliding, as a
+    /// fraction of `μ F_n` (default 0.05).
+    pub cone_tolerance: f64,
     /// The trial stops early once the object is this far from where the plan had it, m
     /// (default 0.05): it is gone.
     pub stop_distance: f64,
@@ -46,6 +52,7 @@ impl Default for OutcomeConfig {
             slip_speed: 1e-3,
             slip_min_time: 0.005,
             slip_filter: 0.002,
+            cone_tolerance: 0.05,
             stop_distance: 0.05,
         }
     }
@@ -63,6 +70,7 @@ impl OutcomeConfig {
             ("slip_speed", self.slip_speed),
             ("slip_min_time", self.slip_min_time),
             ("slip_filter", self.slip_filter),
+            ("cone_tolerance", self.cone_tolerance),
             ("stop_distance", self.stop_distance),
         ] {
             if !(v.is_finite() && v > 0.0) {
@@ -76,6 +84,12 @@ impl OutcomeConfig {
             });
         }
         Ok(())
+    }
+
+    /// Whether a pad's contact is on its friction cone: tangential force `f_t` and normal
+    /// force `f_n` (N) at friction `mu`.
+    pub fn on_cone(&self, f_t: f64, f_n: f64, mu: f64) -> bool {
+        f_n > 0.0 && f_t >= (1.0 - self.cone_tolerance) * mu * f_n
     }
 
     /// Classifies the end of a trial.

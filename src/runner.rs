@@ -682,8 +682,20 @@ impl<'a> Trial<'a> {
         }
         world.ground_truth_into(&mut self.truth);
         for (s, pc) in self.slip.iter_mut().zip(&self.truth.pads) {
-            let touching = pc.in_contact && pc.contact.normal_force > 0.0;
-            s.step(&self.cfg.outcome, touching, &pc.contact.slip_velocity, dt);
+            let c = &pc.contact;
+            let touching = pc.in_contact && c.normal_force > 0.0;
+            // Motion well inside the friction cone is the solver's compliance, not slip.
+            let v =
+                if self
+                    .cfg
+                    .outcome
+                    .on_cone(c.tangential_force.norm(), c.normal_force, c.friction)
+                {
+                    c.slip_velocity
+                } else {
+                    Vector3::zeros()
+                };
+            s.step(&self.cfg.outcome, touching, &v, dt);
         }
         self.tactile.step(world, &self.truth);
         world.read_joint_positions(&mut self.q);

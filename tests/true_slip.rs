@@ -81,3 +81,67 @@ fn a_cube_resting_on_a_still_pad_does_not_slide() {
     let (d, ts) = imposed_slide(0.0, 1.0);
     assert_eq!(d, 0.0, "slid {:.4} mm in {ts} s", d * 1e3);
 }
+
+/// Regression, solver compliance counted as slip: under a fast wrist shake Rapier lets a
+/// sticking contact creep at a few mm/s (its impulses converge to a tolerance that grows
+/// with the speeds involved), and the speed-only truth counted that as sliding at pads far
+/// inside their friction cones. Sliding now needs the contact on its cone. The reference,
+/// with the cone test switched off (tolerance 1), still shows the phantom sliding.
+#[test]
+fn solver_compliance_under_a_wrist_shake_is_not_counted_as_slip() {
+    use tactile_grasp::grasp::GraspSetup;
+    use tactile_grasp::refine::{ControllerConfig, by_name};
+    use tactile_grasp::runner::{Perturbation, TrialConfig, WristMotion, run_trial};
+    let hand = HandModel::load("assets/hands/four_finger/hand.toml").unwrap();
+    let mut setup = GraspSetup::four_finger_cube(&hand).unwrap();
+    setup.placement.driven = true;
+    setup.object.friction = 1.0;
+    let pitches = tactile_grasp::tactile::pad_pitches(&hand);
+    let run = |cone_tolerance: f64| {
+        let mut cfg = TrialConfig {
+            duration: 1.2,
+            perturbations: vec![Perturbation::Wrist {
+                start: 0.1,
+                end: 1.1,
+                motion: WristMotion::Shake {
+                    axis: Vector3::z(),
+                    amplitude: 0.008,
+                    frequency: 4.0,
+                },
+            }],
+            ..Default::default()
+        };
+        cfg.outcome.cone_tolerance = cone_tolerance;
+        let mut c = by_name("open-loop", &hand, &pitches, &ControllerConfig::default()).unwrap();
+        run_trial(&hand, &setup, &cfg, c.as_mut()).unwrap()
+    };
+    let o = run(OutcomeConfig::default().cone_tolerance);
+    let least = o
+        .ticks
+        .iter()
+        .map(|t| t.min_true_margin)
+        .fold(f64::INFINITY, f64::min);
+    eprintln!(
+        "shake: held {}, least true margin {least:.3} N, sliding {:.3} mm, displacement {:.3} mm",
+        o.held,
+        o.contact_slip * 1e3,
+        o.max_slip * 1e3
+    );
+    let reference = run(1.0);
+    eprintln!(
+        "speed-only truth: sliding {:.3} mm",
+        reference.contact_slip * 1e3
+    );
+    assert!(o.held);
+    // No contact came near its cone at a control tick (an independent check on the
+    // forces): the grasp held by static friction...
+    assert!(least > 0.1, "least true margin {least} N");
+    // ...and the sliding left is the steps where a contact touched its cone, a small part
+    // of what the speed-only truth counted.
+    assert!(
+        o.contact_slip < 0.25 * reference.contact_slip,
+        "sliding {:.3} mm against {:.3} mm",
+        o.contact_slip * 1e3,
+        reference.contact_slip * 1e3
+    );
+}
