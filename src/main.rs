@@ -723,7 +723,7 @@ fn bench(quick: bool, no_scaling: bool, scenario: &std::path::Path) -> Result<bo
     let sphere = GraspSetup::three_finger_sphere(&three)
         .ok_or_else(|| CliError::Usage("three_finger: pose pinch_sphere60 missing".into()))?;
     let usage = CliError::Usage;
-    println!("== physics step (held object, dt 1 ms, 4 solver iterations)");
+    println!("== physics step (held object, dt 1 ms, the default solver settings)");
     let mut w4 = held(&four, &cube).map_err(usage)?;
     let phys4 = physics_step_us(&mut w4, samples);
     row(

@@ -49,7 +49,7 @@ impl Default for OutcomeConfig {
         OutcomeConfig {
             min_pads: 2,
             held_within: 0.01,
-            slip_speed: 1e-3,
+            slip_speed: crate::metrics::SLIP_SPEED,
             slip_min_time: 0.005,
             slip_filter: 0.002,
             cone_tolerance: 0.05,

@@ -366,7 +366,6 @@ pub struct Trial<'a> {
     tick_estimates: Vec<ContactEstimate>,
     tick_errors: Vec<EstimationError>,
     statuses: BTreeMap<ControlStatus, u64>,
-    confusion: SlipConfusion,
     max_slip: f64,
     final_slip: f64,
     gone: bool,
@@ -556,7 +555,6 @@ impl<'a> Trial<'a> {
             tick_estimates: Vec::with_capacity(n_ticks * pads),
             tick_errors: Vec::with_capacity(n_ticks * pads),
             statuses: BTreeMap::new(),
-            confusion: SlipConfusion::default(),
             max_slip: 0.0,
             final_slip: 0.0,
             gone: false,
@@ -763,7 +761,6 @@ impl<'a> Trial<'a> {
         for p in 0..self.mean.len() {
             let mut e = EstimationError::of(&self.mean[p], &self.truth.pads[p], &palm);
             e.true_slip = self.slip[p].take_period();
-            self.confusion.add(&e);
             if self.plan.c_des[p].is_some() && self.truth.pads[p].in_contact {
                 min_true_margin = min_true_margin.min(e.true_gamma);
             }
@@ -811,6 +808,11 @@ impl<'a> Trial<'a> {
             displacement: self.final_slip,
         };
         let outcome = self.cfg.outcome.classify(&end);
+        let slip_score = SlipScore::of(
+            &self.tick_errors,
+            self.hand.pads.len(),
+            self.dt * self.rate as f64,
+        );
         let palm_inv = self.world.palm_pose().inverse();
         let errs: Vec<f64> = self
             .plan
@@ -845,8 +847,8 @@ impl<'a> Trial<'a> {
             final_slip: self.final_slip,
             margin_recovered_at: recovered,
             statuses: self.statuses,
-            slip_confusion: self.confusion,
-            slip_score: SlipScore::of(&self.tick_errors, pads, self.dt * self.rate as f64),
+            slip_confusion: slip_score.confusion,
+            slip_score,
             mu_belief: self.belief.mu,
             plan_error,
             ticks: self.ticks,
