@@ -431,6 +431,22 @@ fn scenario(
         .map(|(k, v)| format!("{}={v}", k.name()))
         .collect();
     println!("  controller: {}", st.join(" "));
+    println!(
+        "  settled (from {:.1} s after each perturbation): true margin > 0.01 N in {} of {} ticks, normal-force ripple above 3 Hz {}",
+        tactile_grasp::metrics::SETTLE_AFTER,
+        outcome
+            .settling
+            .margin_share
+            .map_or("-".to_string(), |s| format!("{:.1}%", s * 100.0)),
+        outcome.settling.ticks,
+        outcome
+            .settling
+            .force_ripple
+            .map_or("-".to_string(), |r| format!(
+                "{:.1}% of the mean",
+                r * 100.0
+            )),
+    );
     for c in &checks {
         println!(
             "  [{}] {}: expected {}, got {}",

@@ -178,6 +178,117 @@ impl SlipScore {
     }
 }
 
+/// Time after a perturbation's end before the grasp counts as settled, s (0.3).
+pub const SETTLE_AFTER: f64 = 0.3;
+/// Frequency above which normal-force variation counts as oscillation, Hz (3).
+pub const RIPPLE_FREQUENCY: f64 = 3.0;
+
+/// How still the grasp is once the perturbations are over: measured over the settled
+/// windows, from [`SETTLE_AFTER`] after each perturbation's end to the next one's start
+/// (the last to the end of the trial; with no perturbation, from `SETTLE_AFTER`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct Settling {
+    /// Control ticks in the settled windows.
+    pub ticks: usize,
+    /// Share of those ticks whose minimum true friction margin is above
+    /// `RECOVERY_MARGIN` (0.01 N) (`None`: no settled tick).
+    pub margin_share: Option<f64>,
+    /// Largest normal-force oscillation above [`RIPPLE_FREQUENCY`] over the planned pads,
+    /// as a share of the pad's mean force: see [`ripple`] (`None`: fewer than 16 ticks).
+    pub force_ripple: Option<f64>,
+}
+
+/// Largest single-sided amplitude above `f_min` Hz of a signal sampled every `dt` s,
+/// divided by its mean: the signal is detrended (least-squares line) and Hann-windowed,
+/// and each DFT bin's amplitude is `2 |X_k| / Σ w` (exact for a sinusoid on a bin).
+/// `None` for fewer than 16 samples or a mean ≤ 0.
+pub fn ripple(x: &[f64], dt: f64, f_min: f64) -> Option<f64> {
+    let n = x.len();
+    if n < 16 || !(dt > 0.0) {
+        return None;
+    }
+    let nf = n as f64;
+    let mean = x.iter().sum::<f64>() / nf;
+    if !(mean > 0.0) {
+        return None;
+    }
+    let tm = (nf - 1.0) / 2.0;
+    let (mut sxy, mut sxx) = (0.0, 0.0);
+    for (i, v) in x.iter().enumerate() {
+        let t = i as f64 - tm;
+        sxy += t * (v - mean);
+        sxx += t * t;
+    }
+    let slope = sxy / sxx;
+    let w: Vec<f64> = (0..n)
+        .map(|i| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / (nf - 1.0)).cos())
+        .collect();
+    let wsum: f64 = w.iter().sum();
+    let y: Vec<f64> = x
+        .iter()
+        .enumerate()
+        .map(|(i, v)| (v - mean - slope * (i as f64 - tm)) * w[i])
+        .collect();
+    let mut best = 0.0_f64;
+    for k in 1..=n / 2 {
+        let f = k as f64 / (nf * dt);
+        if f < f_min {
+            continue;
+        }
+        let (mut re, mut im) = (0.0, 0.0);
+        for (i, v) in y.iter().enumerate() {
+            let a = -2.0 * std::f64::consts::PI * (k * i) as f64 / nf;
+            re += v * a.cos();
+            im += v * a.sin();
+        }
+        best = best.max(2.0 * (re * re + im * im).sqrt() / wsum);
+    }
+    Some(best / mean)
+}
+
+impl Settling {
+    /// From per-tick times, minimum true margins and the planned pads' true normal forces
+    /// (`forces[p][k]`), with the settled windows `[from, to)`.
+    pub fn measure(
+        times: &[f64],
+        margins: &[f64],
+        forces: &[Vec<f64>],
+        windows: &[(f64, f64)],
+        margin_floor: f64,
+    ) -> Self {
+        let inside = |t: f64| windows.iter().any(|(a, b)| t >= *a && t < *b);
+        let idx: Vec<usize> = (0..times.len()).filter(|&k| inside(times[k])).collect();
+        let ok = idx.iter().filter(|&&k| margins[k] > margin_floor).count();
+        let dt = if times.len() > 1 {
+            (times[times.len() - 1] - times[0]) / (times.len() - 1) as f64
+        } else {
+            0.0
+        };
+        // Ripple over the longest settled window (a DFT needs contiguous samples).
+        let longest = windows
+            .iter()
+            .map(|(a, b)| {
+                (0..times.len())
+                    .filter(|&k| times[k] >= *a && times[k] < *b)
+                    .collect::<Vec<_>>()
+            })
+            .max_by_key(|v| v.len())
+            .unwrap_or_default();
+        let force_ripple = forces
+            .iter()
+            .filter_map(|f| {
+                let s: Vec<f64> = longest.iter().map(|&k| f[k]).collect();
+                ripple(&s, dt, RIPPLE_FREQUENCY)
+            })
+            .reduce(f64::max);
+        Settling {
+            ticks: idx.len(),
+            margin_share: (!idx.is_empty()).then(|| ok as f64 / idx.len() as f64),
+            force_ripple,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -213,5 +324,41 @@ mod tests {
         let s2 = SlipScore::of(&two, 2, 0.01);
         assert_eq!(s2.episodes, 4);
         assert_eq!(s2.confusion.true_positive, 8);
+    }
+
+    #[test]
+    fn ripple_reads_a_sinusoids_amplitude_on_a_ramp() {
+        // 2 N mean, rising 1 N over the window, with a 0.1 N, 7 Hz oscillation: 5%.
+        let dt = 0.01;
+        let n = 200;
+        let x: Vec<f64> = (0..n)
+            .map(|i| {
+                let t = i as f64 * dt;
+                2.0 + 0.5 * (t - 1.0) + 0.1 * (2.0 * std::f64::consts::PI * 7.0 * t).sin()
+            })
+            .collect();
+        let r = ripple(&x, dt, 3.0).unwrap();
+        assert!((r - 0.05).abs() < 0.004, "{r}");
+        // Below 3 Hz it is not oscillation.
+        let slow: Vec<f64> = (0..n)
+            .map(|i| 2.0 + 0.3 * (2.0 * std::f64::consts::PI * 1.0 * i as f64 * dt).sin())
+            .collect();
+        assert!(ripple(&slow, dt, 3.0).unwrap() < 0.01);
+        assert!(ripple(&x[..10], dt, 3.0).is_none());
+    }
+
+    #[test]
+    fn settling_counts_only_the_settled_windows() {
+        let times: Vec<f64> = (0..100).map(|i| i as f64 * 0.01).collect();
+        // Margin low before 0.5 s, fine after.
+        let margins: Vec<f64> = times
+            .iter()
+            .map(|t| if *t < 0.5 { 0.0 } else { 0.2 })
+            .collect();
+        let forces = vec![vec![1.0; 100]];
+        let s = Settling::measure(&times, &margins, &forces, &[(0.4, 10.0)], 0.01);
+        assert_eq!(s.ticks, 60);
+        assert!((s.margin_share.unwrap() - 50.0 / 60.0).abs() < 1e-12);
+        assert!(s.force_ripple.unwrap() < 1e-12);
     }
 }

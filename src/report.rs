@@ -95,6 +95,11 @@ pub fn summary(
             "max_contact_slip_mm": o.contact_slip * 1e3,
             "max_finger_displacement_mm": o.finger_displacement * 1e3,
             "margin_recovered_at_s": o.margin_recovered_at,
+            "settled": {
+                "ticks": o.settling.ticks,
+                "margin_share": o.settling.margin_share,
+                "force_ripple": o.settling.force_ripple,
+            },
             "min_true_margin_n": o.ticks.iter().map(|t| t.min_true_margin).fold(f64::INFINITY, f64::min),
             "control_ticks": o.ticks.len(),
             "physics_steps": o.steps,

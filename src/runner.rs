@@ -9,7 +9,7 @@ use crate::estimate::{
     ContactEstimate, EstimatorConfig, FrictionBelief, Perception, SlipDetector, SlipDetectorConfig,
 };
 use crate::grasp::{GraspSetup, HoldTest};
-use crate::metrics::{EstimationError, SlipConfusion, SlipScore};
+use crate::metrics::{EstimationError, SETTLE_AFTER, Settling, SlipConfusion, SlipScore};
 use crate::model::HandModel;
 use crate::outcome::{EndState, GraspOutcome, OutcomeConfig, SlipTracker};
 use crate::refine::{ControlInput, ControlStatus, Controller, GraspPlan};
@@ -260,6 +260,9 @@ pub struct TrialOutcome {
     /// friction margin stays above [`RECOVERY_MARGIN`] for [`RECOVERY_HOLD`] s (or to the end
     /// of the trial); `None`: never.
     pub margin_recovered_at: Vec<Option<f64>>,
+    /// How still the grasp is once the perturbations are over (true margins, force
+    /// oscillation): see [`Settling`].
+    pub settling: Settling,
     /// Controller statuses, counted.
     pub statuses: BTreeMap<ControlStatus, u64>,
     /// Slip-flag confusion over all ticks and pads.
@@ -373,6 +376,7 @@ pub struct Trial<'a> {
     taxels: Vec<f32>,
     max_taxels: usize,
     perturb_times: Vec<f64>,
+    settle_windows: Vec<(f64, f64)>,
     physics_time: f64,
     control_time: f64,
     sense_time: f64,
@@ -509,6 +513,7 @@ impl<'a> Trial<'a> {
             .max()
             .unwrap_or(0);
         let n_ticks = (n_main / rate + 1) as usize;
+        let settle_windows = settled_windows(&cfg.perturbations);
         let perturb_times: Vec<f64> = cfg
             .perturbations
             .iter()
@@ -566,6 +571,7 @@ impl<'a> Trial<'a> {
             },
             max_taxels,
             perturb_times,
+            settle_windows,
             physics_time: 0.0,
             control_time: 0.0,
             sense_time: 0.0,
@@ -832,7 +838,27 @@ impl<'a> Trial<'a> {
             .map(|&tp| recovery_time(&self.ticks, tp))
             .collect();
         let pads = self.hand.pads.len();
+        let settling = {
+            let times: Vec<f64> = self.ticks.iter().map(|t| t.time).collect();
+            let margins: Vec<f64> = self.ticks.iter().map(|t| t.min_true_margin).collect();
+            let forces: Vec<Vec<f64>> = (0..pads)
+                .filter(|p| self.plan.c_des[*p].is_some())
+                .map(|p| {
+                    (0..self.ticks.len())
+                        .map(|k| self.tick_errors[k * pads + p].true_f_n)
+                        .collect()
+                })
+                .collect();
+            Settling::measure(
+                &times,
+                &margins,
+                &forces,
+                &self.settle_windows,
+                RECOVERY_MARGIN,
+            )
+        };
         TrialOutcome {
+            settling,
             controller: self.controller.name().to_string(),
             outcome,
             held: outcome == GraspOutcome::Held,
@@ -871,6 +897,37 @@ impl<'a> Trial<'a> {
                 .collect(),
         }
     }
+}
+
+/// The settled windows of a timeline: from [`SETTLE_AFTER`] after the end of every
+/// perturbation begun so far to the start of the next one, the last one open-ended.
+fn settled_windows(perturbations: &[Perturbation]) -> Vec<(f64, f64)> {
+    let mut spans: Vec<(f64, f64)> = perturbations
+        .iter()
+        .map(|p| match p {
+            Perturbation::Payload { time, .. }
+            | Perturbation::Friction { time, .. }
+            | Perturbation::Impulse { time, .. }
+            | Perturbation::SensorFault { time, .. } => (*time, *time),
+            Perturbation::Force { start, end, .. }
+            | Perturbation::Torque { start, end, .. }
+            | Perturbation::Wrist { start, end, .. } => (*start, *end),
+        })
+        .collect();
+    spans.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut out = Vec::new();
+    let mut ended = 0.0_f64;
+    for (i, (_, end)) in spans.iter().enumerate() {
+        ended = ended.max(*end);
+        let next = spans.get(i + 1).map_or(f64::INFINITY, |s| s.0);
+        if ended + SETTLE_AFTER < next {
+            out.push((ended + SETTLE_AFTER, next));
+        }
+    }
+    if spans.is_empty() {
+        out.push((SETTLE_AFTER, f64::INFINITY));
+    }
+    out
 }
 
 /// Every pad origin in the palm frame, m.
