@@ -272,6 +272,7 @@ impl QpFixture {
         crate::refine::ControlInput {
             time: 0.0,
             q: &self.q,
+            period: 0.01,
             targets: &self.targets,
             contacts: &self.contacts,
             plan: &self.plan,

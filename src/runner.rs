@@ -731,6 +731,7 @@ impl<'a> Trial<'a> {
             time: t + dt,
             q: &self.q,
             targets: &self.targets,
+            period: dt * self.rate as f64,
             contacts: &self.mean,
             plan: &self.plan,
         };
@@ -962,6 +963,16 @@ fn recovery_time(ticks: &[TickRecord], tp: f64) -> Option<f64> {
     None
 }
 
+/// The `q` quantile of `v` (sorted in place; the sample at rank ⌈q·len⌉, 0 when empty).
+fn upper_quantile(v: &mut [f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_unstable_by(f64::total_cmp);
+    let k = ((q * v.len() as f64).ceil() as usize).clamp(1, v.len());
+    v[k - 1]
+}
+
 /// Running mean of estimates over a control period.
 #[derive(Clone, Debug, Default)]
 struct Accum {
@@ -975,6 +986,8 @@ struct Accum {
     lit: usize,
     mu_seen: f64,
     mu_seen_n: usize,
+    /// Per-sample `|f_t| / F_n` of the samples in contact (capacity kept across periods).
+    ratios: Vec<f64>,
 }
 
 impl Accum {
@@ -988,6 +1001,7 @@ impl Accum {
             self.normal += e.normal;
             self.f_t += e.f_t;
             self.lit += e.lit;
+            self.ratios.push(e.ratio_upper);
             if let Some(m) = e.mu_seen {
                 self.mu_seen += m;
                 self.mu_seen_n += 1;
@@ -1019,9 +1033,15 @@ impl Accum {
                 // Seen in most of the period's samples in contact.
                 mu_seen: (self.mu_seen_n * 2 > self.contact)
                     .then(|| self.mu_seen / self.mu_seen_n as f64),
+                ratio_upper: upper_quantile(&mut self.ratios, 0.8),
             };
         }
-        *self = Accum::default();
+        let mut ratios = std::mem::take(&mut self.ratios);
+        ratios.clear();
+        *self = Accum {
+            ratios,
+            ..Accum::default()
+        };
         out
     }
 }

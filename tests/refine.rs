@@ -271,6 +271,7 @@ fn contacts(hand: &HandModel) -> (Vec<ContactEstimate>, GraspPlan, Vec<f64>) {
                 lit: 12,
                 slip: false,
                 mu_seen: None,
+                ratio_upper: 0.78,
             }
         })
         .collect();

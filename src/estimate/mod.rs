@@ -92,6 +92,11 @@ pub struct ContactEstimate {
     /// The friction coefficient the pad sees at the edge of its contact (3-axis pads), when
     /// it sees one: see [`edge_friction`] (`None`: no slipping annulus in view).
     pub mu_seen: Option<f64>,
+    /// A conservative window statistic of the friction use: the 80% quantile over the
+    /// control period's samples in contact of `|f_t| / F_n` (a per-sample estimate: its own
+    /// ratio; 0 without contact). Bursts of shear show here where the period's mean vectors
+    /// cancel them.
+    pub ratio_upper: f64,
 }
 
 impl Default for ContactEstimate {
@@ -108,6 +113,7 @@ impl Default for ContactEstimate {
             lit: 0,
             slip: false,
             mu_seen: None,
+            ratio_upper: 0.0,
         }
     }
 }
@@ -397,6 +403,11 @@ impl PadEstimator {
                 edge_friction(&self.weights[..n], shears)
             } else {
                 None
+            },
+            ratio_upper: if self.in_contact && f_n > 0.0 {
+                ft / f_n
+            } else {
+                0.0
             },
         }
     }

@@ -8,7 +8,7 @@ use crate::model::{HandModel, Kinematics, LinkPoses};
 use nalgebra::{DMatrix, DVector};
 
 /// Names accepted by [`by_name`].
-pub const CONTROLLER_NAMES: [&str; 4] = ["open-loop", "grip", "gradient", "qp"];
+pub const CONTROLLER_NAMES: [&str; 5] = ["open-loop", "grip", "gradient", "qp", "qp-lesson"];
 
 /// Settings shared by the refining controllers.
 #[derive(Clone, Debug, PartialEq)]
@@ -57,6 +57,8 @@ pub struct ControllerConfig {
     /// ... and after a stall it restarts only when that h has risen by this much above its
     /// level at the stall, or a planned pad lost contact (default 0.05).
     pub rearm_margin: f64,
+    /// The force-level `qp` controller's own settings.
+    pub force: super::ForceConfig,
 }
 
 impl Default for ControllerConfig {
@@ -80,6 +82,7 @@ impl Default for ControllerConfig {
             stall_ticks: 30,
             stall_progress: 0.01,
             rearm_margin: 0.05,
+            force: super::ForceConfig::default(),
         }
     }
 }
@@ -123,7 +126,7 @@ impl ControllerConfig {
         pos(self.max_dh, "max_dh")?;
         nonneg(self.stall_progress, "stall_progress")?;
         nonneg(self.rearm_margin, "rearm_margin")?;
-        Ok(())
+        self.force.validate()
     }
 }
 
@@ -227,23 +230,28 @@ impl Decision {
 
 /// What every refining controller needs: the robot's kinematics and pads.
 #[derive(Clone, Debug)]
-struct Robot {
-    kin: Kinematics,
-    poses: LinkPoses,
-    pad_bodies: Vec<usize>,
-    pitches: Vec<f64>,
-    chains: Vec<Vec<usize>>,
+pub(super) struct Robot {
+    pub(super) kin: Kinematics,
+    pub(super) poses: LinkPoses,
+    pub(super) pad_bodies: Vec<usize>,
+    pub(super) pitches: Vec<f64>,
+    pub(super) chains: Vec<Vec<usize>>,
     lower: DVector<f64>,
     upper: DVector<f64>,
-    stiffness: Vec<f64>,
-    model: LocalModel,
+    /// Servo stiffness per joint, N·m/rad.
+    pub(super) stiffness: Vec<f64>,
+    /// Servo damping per joint, N·m·s/rad.
+    pub(super) damping: Vec<f64>,
+    /// Torque cap per joint, N·m.
+    pub(super) max_torque: Vec<f64>,
+    pub(super) model: LocalModel,
     /// Δq bounds of the tick (see [`Robot::bounds`]).
-    lo: DVector<f64>,
-    hi: DVector<f64>,
+    pub(super) lo: DVector<f64>,
+    pub(super) hi: DVector<f64>,
 }
 
 impl Robot {
-    fn new(hand: &HandModel, pitches: &[f64]) -> Self {
+    pub(super) fn new(hand: &HandModel, pitches: &[f64]) -> Self {
         let kin = Kinematics::new(hand);
         let pad_bodies: Vec<usize> = hand.pads.iter().map(|p| p.body).collect();
         let chains = pad_bodies.iter().map(|b| kin.chain(*b).to_vec()).collect();
@@ -257,12 +265,14 @@ impl Robot {
             lower: hand.lower_limits(),
             upper: hand.upper_limits(),
             stiffness: hand.actuators.iter().map(|a| a.stiffness).collect(),
+            damping: hand.actuators.iter().map(|a| a.damping).collect(),
+            max_torque: hand.actuators.iter().map(|a| a.max_torque).collect(),
             lo: DVector::zeros(hand.num_joints()),
             hi: DVector::zeros(hand.num_joints()),
         }
     }
 
-    fn linearise(&mut self, input: &ControlInput, cfg: &ControllerConfig) -> bool {
+    pub(super) fn linearise(&mut self, input: &ControlInput, cfg: &ControllerConfig) -> bool {
         if !input.q.iter().all(|v| v.is_finite()) {
             return false;
         }
@@ -307,7 +317,7 @@ impl Robot {
 
     /// Δq bounds into `self.lo`, `self.hi`: joint limits on targets + Δq, intersected with
     /// the trust region.
-    fn bounds(&mut self, targets: &[f64], tr: f64) {
+    pub(super) fn bounds(&mut self, targets: &[f64], tr: f64) {
         for j in 0..targets.len() {
             self.lo[j] = (self.lower[j] - targets[j]).max(-tr).min(0.0);
             self.hi[j] = (self.upper[j] - targets[j]).min(tr).max(0.0);
@@ -316,7 +326,7 @@ impl Robot {
 }
 
 /// Zero change: hold the targets.
-fn hold(delta: &mut [f64], status: ControlStatus, cost: f64) -> ControlOutput {
+pub(super) fn hold(delta: &mut [f64], status: ControlStatus, cost: f64) -> ControlOutput {
     delta.fill(0.0);
     ControlOutput {
         status,
@@ -325,7 +335,7 @@ fn hold(delta: &mut [f64], status: ControlStatus, cost: f64) -> ControlOutput {
 }
 
 /// Writes `dq` into `delta` if every entry is finite (else holds).
-fn emit(delta: &mut [f64], dq: &DVector<f64>, status: ControlStatus, cost: f64) -> ControlOutput {
+pub(super) fn emit(delta: &mut [f64], dq: &DVector<f64>, status: ControlStatus, cost: f64) -> ControlOutput {
     if dq.len() != delta.len() || !dq.iter().all(|v| v.is_finite()) {
         return hold(
             delta,
@@ -611,7 +621,7 @@ impl QpController {
 
 impl Controller for QpController {
     fn name(&self) -> &'static str {
-        "qp"
+        "qp-lesson"
     }
     fn rate_divisor(&self) -> usize {
         self.cfg.rate_divisor
@@ -742,7 +752,8 @@ pub fn by_name(
         "open-loop" => Box::new(OpenLoop::new(hand.num_joints(), cfg)),
         "grip" => Box::new(GripController::new(hand, pitches, cfg)),
         "gradient" => Box::new(GradientController::new(hand, pitches, cfg)),
-        "qp" => Box::new(QpController::new(hand, pitches, cfg)),
+        "qp" => Box::new(super::ForceQpController::new(hand, pitches, cfg)),
+        "qp-lesson" => Box::new(QpController::new(hand, pitches, cfg)),
         _ => return None,
     })
 }

@@ -7,6 +7,9 @@
 
 mod controllers;
 mod cost;
+mod force;
+mod force_qp;
+mod grasp_map;
 mod qp;
 
 pub use controllers::{
@@ -14,6 +17,9 @@ pub use controllers::{
     QpController, by_name, projected_gradient_step,
 };
 pub use cost::{CostConfig, GraspPlan, LocalModel};
+pub use force::{ForceConfig, ForceDecision, ForceQpController};
+pub use force_qp::{ForceQp, ForceQpData, ForceQpSolution, PadRows, tangent_basis};
+pub use grasp_map::{GraspModel, GraspModelConfig};
 pub use qp::{LocalQp, QpData, QpSolution, QpStatus};
 
 use crate::estimate::ContactEstimate;
@@ -35,6 +41,8 @@ pub struct ControlInput<'a> {
     pub q: &'a [f64],
     /// Current joint targets.
     pub targets: &'a [f64],
+    /// The control period, s (the physics step times the rate divisor).
+    pub period: f64,
     /// Contact estimates per pad (palm frame), averaged over the control period.
     pub contacts: &'a [ContactEstimate],
     /// The planned grasp.

@@ -82,7 +82,7 @@ impl QpStatus {
         matches!(self, QpStatus::Solved | QpStatus::AlmostSolved)
     }
 
-    fn of(s: SolverStatus) -> Self {
+    pub(super) fn of(s: SolverStatus) -> Self {
         match s {
             SolverStatus::Solved => QpStatus::Solved,
             SolverStatus::AlmostSolved => QpStatus::AlmostSolved,

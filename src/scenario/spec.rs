@@ -301,7 +301,7 @@ pub struct ControllerSpec {
     pub mu: Option<f64>,
     /// Required slip margin (default 0.2).
     pub slip_margin: Option<f64>,
-    /// Trust region per tick, rad (default 0.01).
+    /// Trust region per tick, rad (default 0.01; `qp` 0.02).
     pub trust_region: Option<f64>,
     /// QP regularisation λ (default 200).
     pub lambda: Option<f64>,
@@ -325,6 +325,34 @@ pub struct ControllerSpec {
     /// Rise of the worst slip indicator above its stall level that restarts refinement
     /// (default 0.05).
     pub rearm_margin: Option<f64>,
+    /// `qp`: friction margin asked of the predicted forces (default 0.3).
+    pub cone_margin: Option<f64>,
+    /// `qp`: friction margin asked of a pad that slides or sits on its cone (default 0.5).
+    pub slip_cone_margin: Option<f64>,
+    /// `qp`: refinement arms when a pad's friction use exceeds 1 − this (default 0.2).
+    pub arm_margin: Option<f64>,
+    /// `qp`: normal-force rate limit per pad, N/s.
+    pub force_rate: Option<f64>,
+    /// `qp`: normal-force cap per pad, N (default 5).
+    pub force_cap: Option<f64>,
+    /// `qp`: contact stiffness of the grasp model, N/m (default 5000).
+    pub contact_stiffness: Option<f64>,
+    /// `qp`: learn the per-pad scale of the predicted force changes (default true).
+    pub learn_force_scale: Option<bool>,
+    /// `qp`: weight of the predicted object motion, per m² (default 1e6).
+    pub w_move: Option<f64>,
+    /// `qp`: meet a rising tangential load where it will be when the command arrives
+    /// (default true).
+    pub anticipate: Option<bool>,
+    /// `qp`: weight of the normal-force changes, per N² (default 1).
+    pub w_force: Option<f64>,
+    /// `qp`: weight of the commanded tangential fingertip motion, per m² (default 1e4).
+    pub w_slide: Option<f64>,
+    /// `qp`: largest commanded tangential fingertip motion per tangent axis per tick, m
+    /// (default 2e-4).
+    pub slide: Option<f64>,
+    /// `qp`: regularisation of Δq, per rad² (default 1).
+    pub force_lambda: Option<f64>,
 }
 
 fn d_ctrl() -> String {
@@ -349,6 +377,19 @@ impl Default for ControllerSpec {
             stall_ticks: None,
             stall_progress: None,
             rearm_margin: None,
+            cone_margin: None,
+            slip_cone_margin: None,
+            arm_margin: None,
+            force_rate: None,
+            force_cap: None,
+            contact_stiffness: None,
+            learn_force_scale: None,
+            w_move: None,
+            anticipate: None,
+            w_force: None,
+            w_slide: None,
+            slide: None,
+            force_lambda: None,
         }
     }
 }
@@ -365,6 +406,7 @@ impl ControllerSpec {
         }
         if let Some(v) = self.trust_region {
             c.trust_region = v;
+            c.force.trust_region = v;
         }
         if let Some(v) = self.lambda {
             c.cost.lambda = v;
@@ -395,6 +437,45 @@ impl ControllerSpec {
         }
         if let Some(v) = self.rearm_margin {
             c.rearm_margin = v;
+        }
+        if let Some(v) = self.cone_margin {
+            c.force.cone_margin = v;
+        }
+        if let Some(v) = self.slip_cone_margin {
+            c.force.slip_cone_margin = v;
+        }
+        if let Some(v) = self.arm_margin {
+            c.force.arm_margin = v;
+        }
+        if let Some(v) = self.force_rate {
+            c.force.force_rate = v;
+        }
+        if let Some(v) = self.force_cap {
+            c.force.force_cap = v;
+        }
+        if let Some(v) = self.contact_stiffness {
+            c.force.model.contact_stiffness = v;
+        }
+        if let Some(v) = self.learn_force_scale {
+            c.force.learn = v;
+        }
+        if let Some(v) = self.w_move {
+            c.force.w_move = v;
+        }
+        if let Some(v) = self.anticipate {
+            c.force.anticipate = v;
+        }
+        if let Some(v) = self.w_force {
+            c.force.w_force = v;
+        }
+        if let Some(v) = self.w_slide {
+            c.force.w_slide = v;
+        }
+        if let Some(v) = self.slide {
+            c.force.slide = v;
+        }
+        if let Some(v) = self.force_lambda {
+            c.force.lambda = v;
         }
         c
     }
