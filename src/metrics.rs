@@ -204,12 +204,12 @@ pub struct Settling {
 /// `None` for fewer than 16 samples or a mean ≤ 0.
 pub fn ripple(x: &[f64], dt: f64, f_min: f64) -> Option<f64> {
     let n = x.len();
-    if n < 16 || !(dt > 0.0) {
+    if n < 16 || dt.is_nan() || dt <= 0.0 {
         return None;
     }
     let nf = n as f64;
     let mean = x.iter().sum::<f64>() / nf;
-    if !(mean > 0.0) {
+    if mean.is_nan() || mean <= 0.0 {
         return None;
     }
     let tm = (nf - 1.0) / 2.0;

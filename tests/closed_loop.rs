@@ -119,7 +119,7 @@ fn a_trial_is_deterministic() {
     }
 }
 
-/// Regression, the long-hold defect: the qp controller kept squeezing a grasp its pushes
+/// Regression, the long-hold defect: the lesson's QP (then `qp`, now `qp-lesson`) kept squeezing a grasp its pushes
 /// no longer improved (two pads stuck at h ≈ −0.19 against the required −0.2) until the
 /// cube was ejected, 3.5 s after a +0.2 kg payload. The decision flow now stops refining
 /// when 0.3 s of refinement has not lowered the worst slip indicator by 0.01, and restarts
@@ -129,7 +129,7 @@ fn a_trial_is_deterministic() {
 /// reference and still loses the cube. Today's default world (1 substep of 4 PGS
 /// iterations) does not creep; the payload hold must last there too.
 #[test]
-fn qp_holds_a_payload_for_six_seconds_instead_of_squeezing_it_out() {
+fn qp_lesson_holds_a_payload_for_six_seconds_instead_of_squeezing_it_out() {
     let creeping = WorldConfig {
         solver_iterations: 4,
         pgs_iterations: 1,
@@ -140,7 +140,7 @@ fn qp_holds_a_payload_for_six_seconds_instead_of_squeezing_it_out() {
             stall_ticks,
             ..Default::default()
         };
-        trial_with("qp", 6.0, &ctl, world)
+        trial_with("qp-lesson", 6.0, &ctl, world)
     };
     let stall = ControllerConfig::default().stall_ticks;
     for world in [creeping.clone(), WorldConfig::default()] {
@@ -172,4 +172,67 @@ fn qp_holds_a_payload_for_six_seconds_instead_of_squeezing_it_out() {
         "the reference (no stall detection) held, within {:.2} mm",
         without.max_slip * 1e3
     );
+}
+
+/// The force-level `qp` on the payload step, held for 6 s: the goals of the controller
+/// issue as assertions. From 0.3 s after the payload the true minimum margin stays above
+/// 0.01 N in at least 95% of the ticks, the normal forces oscillate above 3 Hz by less
+/// than 5% of their mean, and the cube moves at most 2 mm; the decision flow converges and
+/// then holds still (most ticks hold, no stall).
+#[test]
+fn force_qp_catches_a_payload_and_then_holds_still() {
+    let o = trial_with(
+        "qp",
+        6.0,
+        &ControllerConfig::default(),
+        WorldConfig::default(),
+    );
+    assert!(o.held, "{:?}", o.outcome);
+    assert!(
+        o.max_slip <= 2e-3,
+        "displacement {:.2} mm",
+        o.max_slip * 1e3
+    );
+    let share = o.settling.margin_share.expect("settled ticks");
+    assert!(
+        share >= 0.95,
+        "true margin above 0.01 N in {:.1}%",
+        share * 100.0
+    );
+    let ripple = o.settling.force_ripple.expect("ripple");
+    assert!(ripple < 0.05, "ripple {:.1}%", ripple * 100.0);
+    let holds = o.statuses.get(&ControlStatus::Hold).copied().unwrap_or(0);
+    assert!(holds > 500, "hold ticks {holds} of 600");
+}
+
+/// A 30 s plain hold (no perturbation) with the realistic magnetic skin's noise: `qp`
+/// must not act on noise. The cube moves at most 2 mm and every planned pad's true normal
+/// force stays within ±25% of its value at the start.
+#[test]
+fn force_qp_leaves_a_plain_hold_alone_for_thirty_seconds() {
+    let hand = HandModel::load("assets/hands/four_finger/hand.toml").unwrap();
+    let setup = GraspSetup::four_finger_cube(&hand).unwrap();
+    let pitches = tactile_grasp::tactile::pad_pitches(&hand);
+    let sensor = tactile_grasp::tactile::SensorPreset::Magnetic3axis.model();
+    let cfg = TrialConfig {
+        duration: 30.0,
+        sensor,
+        ..Default::default()
+    };
+    let mut c = by_name("qp", &hand, &pitches, &ControllerConfig::default()).unwrap();
+    let o = run_trial(&hand, &setup, &cfg, c.as_mut()).unwrap();
+    assert!(o.held, "{:?}", o.outcome);
+    assert!(
+        o.max_slip <= 2e-3,
+        "displacement {:.2} mm",
+        o.max_slip * 1e3
+    );
+    let first = o.tick_errors[..o.pads].to_vec();
+    let last = o.tick_errors[o.tick_errors.len() - o.pads..].to_vec();
+    for (p, (a, b)) in first.iter().zip(&last).enumerate() {
+        if a.true_f_n > 0.0 {
+            let change = b.true_f_n / a.true_f_n - 1.0;
+            assert!(change.abs() <= 0.25, "pad {p}: {:+.1}%", change * 100.0);
+        }
+    }
 }

@@ -252,7 +252,8 @@ fn convergence_and_late_margin_expectations_can_pass_and_fail() {
         .0
     };
     // The open loop never refines: converged at once (here with a zero payload, so that it
-    // also keeps the cube). The qp keeps refining after the payload: not converged.
+    // also keeps the cube). The lesson's QP keeps refining after the payload: not
+    // converged; the force-level qp catches it and converges within 0.5 s.
     let no_payload = variant(|t| {
         let head = t
             .split("[expect]")
@@ -265,12 +266,13 @@ fn convergence_and_late_margin_expectations_can_pass_and_fail() {
         )
     });
     assert_eq!(run(&no_payload), 0);
-    assert_eq!(run(&only("qp", "converged_within = 0.5")), 1);
-    // Before the payload the pinch has about 0.15 N of margin; after it, the qp grasp
-    // sits on the cone at times.
+    assert_eq!(run(&only("qp-lesson", "converged_within = 0.5")), 1);
+    assert_eq!(run(&only("qp", "converged_within = 0.5")), 0);
+    // Before the payload the pinch has about 0.15 N of margin; after it, the lesson's QP
+    // grasp sits on the cone at times.
     assert_eq!(
         run(&only(
-            "qp",
+            "qp-lesson",
             "min_margin_after = { time = 0.0, margin = 0.1 }"
         )),
         1

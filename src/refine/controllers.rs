@@ -335,7 +335,12 @@ pub(super) fn hold(delta: &mut [f64], status: ControlStatus, cost: f64) -> Contr
 }
 
 /// Writes `dq` into `delta` if every entry is finite (else holds).
-pub(super) fn emit(delta: &mut [f64], dq: &DVector<f64>, status: ControlStatus, cost: f64) -> ControlOutput {
+pub(super) fn emit(
+    delta: &mut [f64],
+    dq: &DVector<f64>,
+    status: ControlStatus,
+    cost: f64,
+) -> ControlOutput {
     if dq.len() != delta.len() || !dq.iter().all(|v| v.is_finite()) {
         return hold(
             delta,

@@ -37,6 +37,10 @@ pub struct ForceConfig {
     /// Friction margin the QP asks of the predicted forces: `|f_t| ≤ μ̂ (1 − margin) F_n`
     /// (default 0.3).
     pub cone_margin: f64,
+    /// Friction use `|f_t| / (μ̂ F_n)` above which a pad's shear estimate is not believed
+    /// (default 1.5: a Coulomb contact sits at most on its cone, and the friction belief
+    /// would have to be 33% too high to read 1.5).
+    pub plausible_use: f64,
     /// Friction margin asked of a pad that slides or sits on its cone (default 0.5).
     pub slip_cone_margin: f64,
     /// Refinement arms when a planned pad's friction use `|f_t| / (μ̂ F_n)` exceeds
@@ -90,6 +94,7 @@ impl Default for ForceConfig {
         ForceConfig {
             model: GraspModelConfig::default(),
             cone_margin: 0.3,
+            plausible_use: 1.5,
             slip_cone_margin: 0.5,
             arm_margin: 0.2,
             force_rate: 100.0,
@@ -147,6 +152,7 @@ impl ForceConfig {
             ));
         }
         pos(self.force_rate, "force_rate")?;
+        pos(self.plausible_use, "plausible_use")?;
         pos(self.force_cap, "force_cap")?;
         nonneg(self.slide, "slide")?;
         pos(self.trust_region, "trust_region")?;
@@ -178,6 +184,9 @@ pub struct ForceDecision {
     pub lost: u64,
     /// Ticks spent refining.
     pub refine_ticks: u64,
+    /// Pad-ticks whose shear estimate was implausible (friction use above
+    /// [`ForceConfig::plausible_use`]): their cones were left out.
+    pub implausible_ticks: u64,
 }
 
 /// Per-pad learning of the scale of `M` from measured force changes.
@@ -224,6 +233,8 @@ pub struct ForceQpController {
     /// Per pad: planned and known lost.
     lost: Vec<bool>,
     include: Vec<bool>,
+    /// Per pad: whether its shear estimate is plausible (see `plausible_use`).
+    trusted: Vec<bool>,
     scale: Vec<f64>,
     jc: Matrix3xX<f64>,
     dq: nalgebra::DVector<f64>,
@@ -275,6 +286,7 @@ impl ForceQpController {
             ft_rate: vec![0.0; pads],
             lost: vec![false; pads],
             include: vec![false; pads],
+            trusted: vec![true; pads],
             scale: vec![1.0; pads],
             jc: Matrix3xX::zeros(n),
             dq: nalgebra::DVector::zeros(n),
@@ -337,11 +349,7 @@ impl ForceQpController {
         let fc = &self.cfg.force;
         for p in 0..self.pending.len() {
             let e = &input.contacts[p];
-            let decay = if std::env::var_os("TG_NOLAG").is_some() {
-                0.0
-            } else {
-                (-period / self.tau[p]).exp()
-            };
+            let decay = (-period / self.tau[p]).exp();
             let before = self.pending[p];
             self.pending[p] *= decay;
             if !e.in_contact {
@@ -402,9 +410,17 @@ impl ForceQpController {
             }
             self.lost[p] = false;
             self.include[p] = true;
-            slip |= e.slip;
             let mu = Self::mu_of(e);
             let ratio = (e.f_t.norm() / e.f_n.max(1e-9)).max(e.ratio_upper);
+            // A Coulomb contact cannot carry much more than its cone: a pad that says so
+            // reads something else (a pressure-only pad's centre-of-pressure shift reads the
+            // contact rolling over the fingertip as shear). Its cone is left out.
+            self.trusted[p] = ratio / mu <= fc.plausible_use;
+            if !self.trusted[p] {
+                self.decision.implausible_ticks += 1;
+                continue;
+            }
+            slip |= e.slip;
             worst_use = worst_use.max(ratio / mu);
         }
         let slip_edge = slip && !self.slip_before;
@@ -443,7 +459,11 @@ impl Controller for ForceQpController {
     fn control(&mut self, input: &ControlInput, delta: &mut [f64]) -> ControlOutput {
         let nonfinite = |me: &mut Self, delta: &mut [f64]| {
             me.status_counts[QpStatus::NonFiniteInput as usize] += 1;
-            hold(delta, ControlStatus::Fallback(QpStatus::NonFiniteInput), 0.0)
+            hold(
+                delta,
+                ControlStatus::Fallback(QpStatus::NonFiniteInput),
+                0.0,
+            )
         };
         if !self.robot.linearise(input, &self.cfg) {
             return nonfinite(self, delta);
@@ -507,7 +527,12 @@ impl Controller for ForceQpController {
                     )
                 })
                 .collect();
-            eprintln!("{:.3} dq{:.4} {}", input.time, self.dq.norm(), pads.join(" | "));
+            eprintln!(
+                "{:.3} dq{:.4} {}",
+                input.time,
+                self.dq.norm(),
+                pads.join(" | ")
+            );
         }
         if !self.progress(slack, cmd) {
             return hold(delta, ControlStatus::Hold, cost);
@@ -523,7 +548,9 @@ impl Controller for ForceQpController {
     fn reset(&mut self) {
         self.decision = ForceDecision::default();
         self.pending.iter_mut().for_each(|p| *p = Vector3::zeros());
-        self.learners.iter_mut().for_each(|l| *l = Learner::default());
+        self.learners
+            .iter_mut()
+            .for_each(|l| *l = Learner::default());
         self.last_fn.iter_mut().for_each(|f| *f = None);
         self.last_ft.iter_mut().for_each(|f| *f = None);
         self.ft_rate.iter_mut().for_each(|r| *r = 0.0);
@@ -567,7 +594,11 @@ impl ForceQpController {
             for b in a..n {
                 let mut s = 0.0;
                 for r in 0..6 {
-                    let w = if r < 3 { 1.0 } else { MOVE_LENGTH * MOVE_LENGTH };
+                    let w = if r < 3 {
+                        1.0
+                    } else {
+                        MOVE_LENGTH * MOVE_LENGTH
+                    };
                     s += w * x[(r, a)] * x[(r, b)];
                 }
                 let v = 2.0 * fc.w_move * s;
@@ -589,7 +620,11 @@ impl ForceQpController {
             let ft = e.f_t.norm();
             // and the load's rise over the horizon the command needs to arrive (the servo's
             // time constant and one period): a growing load is met where it will be.
-            let horizon = if fc.anticipate { self.tau[p] + period } else { 0.0 };
+            let horizon = if fc.anticipate {
+                self.tau[p] + period
+            } else {
+                0.0
+            };
             let ft_cons = ft.max(e.ratio_upper * e.f_n) + self.ft_rate[p].max(0.0) * horizon;
             let ft_vec = if ft > 1e-12 {
                 e.f_t * (ft_cons / ft)
@@ -612,6 +647,7 @@ impl ForceQpController {
             }
             *rows = PadRows {
                 active: true,
+                cone: self.trusted[p],
                 force: predicted,
                 normal: nrm,
                 mu: mu * (1.0 - margin),

@@ -35,6 +35,9 @@ const PAD_ROWS: usize = 8;
 pub struct PadRows {
     /// Whether the pad is in the problem.
     pub active: bool,
+    /// Whether its friction cone is (false: its shear estimate is not trusted; its force
+    /// rows still apply).
+    pub cone: bool,
     /// Predicted force on the object now (measured plus in flight), N.
     pub force: Vector3<f64>,
     /// Unit normal (into the object).
@@ -55,6 +58,7 @@ impl Default for PadRows {
     fn default() -> Self {
         PadRows {
             active: false,
+            cone: false,
             force: Vector3::zeros(),
             normal: Vector3::z(),
             mu: 1.0,
@@ -388,14 +392,12 @@ impl ForceQp {
                     }
                 }
                 Entry::SlackNonneg => -1.0,
-                Entry::Cone0(pi, j) => -d.pads[pi].mu * self.rows[pi][(0, j)],
-                Entry::ConeT(pi, t, j) => -self.rows[pi][(1 + t, j)],
+                Entry::Cone0(pi, j) if d.pads[pi].cone => -d.pads[pi].mu * self.rows[pi][(0, j)],
+                Entry::ConeT(pi, t, j) if d.pads[pi].cone => -self.rows[pi][(1 + t, j)],
+                Entry::Cone0(..) | Entry::ConeT(..) => 0.0,
                 Entry::SlackCone => {
-                    if d.pads[pi_of_slack(&self.a, k, n)].active {
-                        -1.0
-                    } else {
-                        0.0
-                    }
+                    let pd = &d.pads[pi_of_slack(&self.a, k, n)];
+                    if pd.active && pd.cone { -1.0 } else { 0.0 }
                 }
             };
         }
@@ -415,9 +417,15 @@ impl ForceQp {
                 for k in 0..4 {
                     self.b[base + 3 + k] = pd.slide.max(0.0);
                 }
-                self.b[cone] = pd.mu * pd.normal.dot(&pd.force);
-                self.b[cone + 1] = t1.dot(&pd.force);
-                self.b[cone + 2] = t2.dot(&pd.force);
+                if pd.cone {
+                    self.b[cone] = pd.mu * pd.normal.dot(&pd.force);
+                    self.b[cone + 1] = t1.dot(&pd.force);
+                    self.b[cone + 2] = t2.dot(&pd.force);
+                } else {
+                    self.b[cone] = 1.0;
+                    self.b[cone + 1] = 0.0;
+                    self.b[cone + 2] = 0.0;
+                }
             } else {
                 for k in 0..7 {
                     self.b[base + k] = 1.0;
@@ -492,7 +500,9 @@ impl ForceQp {
         let nonneg = self.nonneg_rows();
         for pi in 0..self.pads {
             let c = nonneg + 3 * pi;
-            let s = self.row_scale[c..c + 3].iter().fold(0.0_f64, |a, b| a.max(*b));
+            let s = self.row_scale[c..c + 3]
+                .iter()
+                .fold(0.0_f64, |a, b| a.max(*b));
             self.row_scale[c..c + 3].iter_mut().for_each(|v| *v = s);
         }
         for s in self.row_scale.iter_mut() {
