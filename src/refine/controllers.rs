@@ -31,9 +31,12 @@ pub struct ControllerConfig {
     pub converge_dj: f64,
     /// See `converge_dj`, rad (default 1e-4).
     pub converge_dq: f64,
-    /// Gradient step size α, rad per unit of gradient (default 0.005; comparable to λ = 200).
+    /// Gradient step size α, rad per unit of gradient (default 0.00025: tuned on the
+    /// training seeds of the payload, push and friction-drop studies, 100 trials each:
+    /// 79 + 70 + 92 successes against 65 + 51 + 45 at the former 0.005).
     pub step_size: f64,
-    /// Grip baseline: push per tick along each pad normal, m (default 0.0005).
+    /// Grip baseline: push per tick along each pad normal, m (default 0.00025: tuned as
+    /// `step_size`: 61 + 71 + 88 against 31 + 72 + 66 at the former 0.0005).
     pub grip_step: f64,
     /// Slack penalties of the QP: quadratic and linear (default 1e4 and 1e3).
     pub slack_weights: (f64, f64),
@@ -72,8 +75,8 @@ impl Default for ControllerConfig {
             trust_region: 0.01,
             converge_dj: 1e-3,
             converge_dq: 1e-4,
-            step_size: 0.005,
-            grip_step: 0.0005,
+            step_size: 0.00025,
+            grip_step: 0.00025,
             slack_weights: (1e4, 1e3),
             balance: true,
             balance_tolerance: 0.02,
@@ -515,10 +518,12 @@ impl Controller for GradientController {
         self.robot
             .model
             .hessian_gradient(&cfg_cost, &mut self.h, &mut self.g);
-        // The slip margin as a penalty: push h below −margin, not just below 0.
+        // The slip margin as a penalty: push h below −margin, not just below 0. For h > 0
+        // this adds to the lesson's own max(0, h)² term, so the coefficient is continuous
+        // at h = 0 (it used to apply only for h ≤ 0, and fell ~200× just above 0).
         let m = &self.robot.model;
         for p in 0..m.active.len() {
-            if m.active[p] && m.h[p] > -self.cfg.slip_margin && m.h[p] <= 0.0 {
+            if m.active[p] && m.h[p] > -self.cfg.slip_margin {
                 let w = 2.0 * self.cfg.cost.w_slip * (m.h[p] + self.cfg.slip_margin);
                 self.g.axpy(w, &m.grad_h[p], 1.0);
             }

@@ -311,9 +311,9 @@ pub struct ControllerSpec {
     pub w_pos: Option<f64>,
     /// Alignment weight (default 0.02).
     pub w_align: Option<f64>,
-    /// Gradient step α (default 0.005).
+    /// Gradient step α (default 0.00025).
     pub step_size: Option<f64>,
-    /// Grip push per tick, m (default 0.0005).
+    /// Grip push per tick, m (default 0.00025).
     pub grip_step: Option<f64>,
     /// Balance band on/off (default on).
     pub balance: Option<bool>,
