@@ -3,6 +3,11 @@
 //! Prints the p99 of 2000 timed ticks after criterion's median. Then the Clarabel solves
 //! alone, on the QPs one run of `scenarios/slip.toml` really solves.
 //!
+//! `force_qp_control_tick`: the force-level `qp` (issue 13): FK, the grasp model, the
+//! assembly and the Clarabel solve, each call from a reset controller so that every call
+//! refines (a held controller would converge and hold); and, in the same run, the physics
+//! step of the held world, so that the two medians compare on one machine state.
+//!
 //! `cargo bench --bench refine`
 
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -10,7 +15,7 @@ use std::hint::black_box;
 use std::time::Instant;
 use tactile_grasp::grasp::GraspSetup;
 use tactile_grasp::model::HandModel;
-use tactile_grasp::refine::{Controller, ControllerConfig, QpController};
+use tactile_grasp::refine::{Controller, ControllerConfig, ForceQpController, QpController};
 
 fn qp_tick(c: &mut Criterion) {
     let hand = HandModel::load("assets/hands/four_finger/hand.toml").unwrap();
@@ -72,5 +77,56 @@ fn qp_tick(c: &mut Criterion) {
     );
 }
 
-criterion_group!(benches, qp_tick);
+fn force_qp_tick(c: &mut Criterion) {
+    let hand = HandModel::load("assets/hands/four_finger/hand.toml").unwrap();
+    let setup = GraspSetup::four_finger_cube(&hand).unwrap();
+    let mut world = tactile_grasp::bench::held(&hand, &setup).unwrap();
+    let fx = tactile_grasp::bench::QpFixture::new(&hand, &mut world);
+    let n = hand.num_joints();
+    let mut qp = ForceQpController::new(&hand, &fx.pitches, &ControllerConfig::default());
+    let input = fx.input();
+    let mut delta = vec![0.0; n];
+    let out = qp.control(&input, &mut delta);
+    assert!(
+        matches!(out.status, tactile_grasp::refine::ControlStatus::Solved),
+        "{:?}",
+        out.status
+    );
+    c.bench_function("force_qp_control_tick/four_finger_16dof", |b| {
+        b.iter(|| {
+            qp.reset();
+            black_box(qp.control(&input, &mut delta).cost)
+        })
+    });
+    let mut times: Vec<f64> = (0..2000)
+        .map(|_| {
+            qp.reset();
+            let t = Instant::now();
+            black_box(qp.control(&input, &mut delta));
+            t.elapsed().as_secs_f64() * 1e6
+        })
+        .collect();
+    times.sort_by(|a, b| a.total_cmp(b));
+    let tick = times[1000];
+    let mut steps: Vec<f64> = (0..2000)
+        .map(|_| {
+            let t = Instant::now();
+            black_box(world.step());
+            t.elapsed().as_secs_f64() * 1e6
+        })
+        .collect();
+    steps.sort_by(|a, b| a.total_cmp(b));
+    c.bench_function("force_qp_control_tick/physics_step_same_world", |b| {
+        b.iter(|| black_box(world.step()))
+    });
+    println!(
+        "force_qp_control_tick over 2000 ticks: median {tick:.1} us, p99 {:.1} us, {:?}; physics step median {:.1} us (ratio {:.2}; one control tick per 10 steps)",
+        times[1980],
+        qp.statuses(),
+        steps[1000],
+        tick / steps[1000]
+    );
+}
+
+criterion_group!(benches, qp_tick, force_qp_tick);
 criterion_main!(benches);
