@@ -116,6 +116,24 @@ fn force_qp_tick(c: &mut Criterion) {
         })
         .collect();
     steps.sort_by(|a, b| a.total_cmp(b));
+    // The Clarabel solve alone, on the tick's data, on a solver of its own.
+    let data = qp.last_data().clone();
+    let mut solver = tactile_grasp::refine::ForceQp::new(n, qp.chains());
+    let first = solver.solve(&data).status;
+    assert!(first.is_usable(), "{first:?}");
+    let mut solves: Vec<f64> = (0..2000)
+        .map(|_| {
+            let t = Instant::now();
+            black_box(solver.solve(&data).iterations);
+            t.elapsed().as_secs_f64() * 1e6
+        })
+        .collect();
+    solves.sort_by(|a, b| a.total_cmp(b));
+    println!(
+        "force_qp_solve alone: median {:.1} us, {} iterations",
+        solves[1000],
+        solver.solve(&data).iterations
+    );
     c.bench_function("force_qp_control_tick/physics_step_same_world", |b| {
         b.iter(|| black_box(world.step()))
     });

@@ -321,6 +321,11 @@ impl ForceQpController {
         &self.qp
     }
 
+    /// The joints that move each pad (the QP's pattern).
+    pub fn chains(&self) -> &[Vec<usize>] {
+        &self.robot.chains
+    }
+
     /// The learnt scale of each pad's predicted force changes.
     pub fn force_scales(&self) -> Vec<f64> {
         self.learners.iter().map(|l| l.scale).collect()
@@ -513,27 +518,6 @@ impl Controller for ForceQpController {
                 cmd = cmd.max(self.df[p].dot(&self.grasp.normals[p]).abs());
             }
         }
-        if std::env::var_os("TG_DEBUG").is_some() {
-            let pads: Vec<String> = (0..self.pending.len())
-                .map(|p| {
-                    let d = &self.data.pads[p];
-                    format!(
-                        "F{:.2} pend{:.2} s{:.2} sl{:.3} cap{:.2}",
-                        input.contacts[p].f_n,
-                        self.pending[p].dot(&self.grasp.normals[p]),
-                        self.scale[p],
-                        self.qp.solution_slack(p),
-                        d.cap
-                    )
-                })
-                .collect();
-            eprintln!(
-                "{:.3} dq{:.4} {}",
-                input.time,
-                self.dq.norm(),
-                pads.join(" | ")
-            );
-        }
         if !self.progress(slack, cmd) {
             return hold(delta, ControlStatus::Hold, cost);
         }
@@ -588,26 +572,11 @@ impl ForceQpController {
             self.data.lower[j] = lo.min(0.0);
             self.data.upper[j] = hi.max(0.0);
         }
-        // Object motion: 2 w_move Xᵀ W X, W = diag(1, 1, 1, L², L², L²).
-        let x = &self.grasp.x;
-        for a in 0..n {
-            for b in a..n {
-                let mut s = 0.0;
-                for r in 0..6 {
-                    let w = if r < 3 {
-                        1.0
-                    } else {
-                        MOVE_LENGTH * MOVE_LENGTH
-                    };
-                    s += w * x[(r, a)] * x[(r, b)];
-                }
-                let v = 2.0 * fc.w_move * s;
-                self.data.h[(a, b)] += v;
-                if a != b {
-                    self.data.h[(b, a)] += v;
-                }
-            }
-        }
+        // Object motion and normal-force changes are weighted inside the QP (lifted
+        // variables), so H keeps the chains' block pattern.
+        self.data.x.copy_from(&self.grasp.x);
+        self.data.w_force = fc.w_force;
+        self.data.w_move = (fc.w_move, MOVE_LENGTH);
         for p in 0..self.data.pads.len() {
             let e = &input.contacts[p];
             let rows = &mut self.data.pads[p];
@@ -656,19 +625,16 @@ impl ForceQpController {
                 rate_down: fc.force_rate * period,
                 slide: fc.slide,
             };
-            // Force-change and slide terms: 2 w_f a aᵀ and 2 w_s Σ (t_iᵀ J)ᵀ (t_iᵀ J).
+            // The slide term 2 w_s Σ_i (t_iᵀ J_c)ᵀ (t_iᵀ J_c), on the pad's chain only.
             let (t1, t2) = super::force_qp::tangent_basis(&nrm);
-            let mp = self.grasp.m_rows(p);
             let jp = self.grasp.j.rows(3 * p, 3);
-            for a in 0..n {
-                let ma = Vector3::new(mp[(0, a)], mp[(1, a)], mp[(2, a)]);
+            for &a in &self.robot.chains[p] {
                 let ja = Vector3::new(jp[(0, a)], jp[(1, a)], jp[(2, a)]);
-                let (na, t1a, t2a) = (nrm.dot(&ma), t1.dot(&ja), t2.dot(&ja));
-                for b in 0..n {
-                    let mb = Vector3::new(mp[(0, b)], mp[(1, b)], mp[(2, b)]);
+                let (t1a, t2a) = (t1.dot(&ja), t2.dot(&ja));
+                for &b in &self.robot.chains[p] {
                     let jb = Vector3::new(jp[(0, b)], jp[(1, b)], jp[(2, b)]);
-                    self.data.h[(a, b)] += 2.0 * fc.w_force * na * nrm.dot(&mb)
-                        + 2.0 * fc.w_slide * (t1a * t1.dot(&jb) + t2a * t2.dot(&jb));
+                    self.data.h[(a, b)] +=
+                        2.0 * fc.w_slide * (t1a * t1.dot(&jb) + t2a * t2.dot(&jb));
                 }
             }
         }

@@ -2,33 +2,38 @@
 //! forces `f + M Δq` (see [`super::GraspModel`]) lie in their friction cones with a margin,
 //! with rate and cap limits on the normal forces and no commanded tangential sliding.
 //!
-//! Variables `x = [Δq (n); σ (P)]`, one cone slack per pad. For each pad `p` in the model,
-//! with `a_p = n_pᵀ M_p` (normal-force change per Δq), tangent basis `t₁, t₂`:
+//! The force changes and the object's motion are lifted into variables of their own
+//! (`Δf_p = B_p M_p Δq` in pad p's basis `B_p = [n_p t₁ t₂]ᵀ`, `Δx = X Δq`), so the dense
+//! coupling through the object sits in 3P + 6 equality rows and every other row and the
+//! Hessian stay sparse (storing the coupling in every force and cone row made the solve
+//! 236 µs; see `benches/refine.rs`). Variables `x = [Δq (n); σ (P); Δf (3P); Δx (6)]`:
 //!
 //! ```text
-//! min ½ Δqᵀ H Δq + gᵀ Δq + Σ_p (½ ρ₂ σ_p² + ρ₁ σ_p)
-//! s.t. lb ≤ Δq ≤ ub                                      joint limits ∩ trust region ∩ anti-windup
-//!      a_pᵀ Δq ≤ cap_p                                   normal-force cap
-//!      −rate_down_p ≤ a_pᵀ Δq ≤ rate_up_p                rate limit (N per tick)
-//!      |t_iᵀ J_c,p Δq| ≤ slide                           no commanded tangential sliding
-//!      ‖P_T (f_p + M_p Δq)‖ ≤ μ'_p (F_n,p + a_pᵀ Δq) + σ_p    friction cone with margin (SOC)
+//! min ½ Δqᵀ H Δq + gᵀ Δq + Σ_p (½ ρ₂ σ_p² + ρ₁ σ_p + w_f Δf_p,n²) + w_x Δxᵀ W Δx
+//! s.t. Δf_p = B_p M_p Δq,  Δx = X Δq                the grasp model (equalities)
+//!      lb ≤ Δq ≤ ub                                 joint limits ∩ trust region ∩ anti-windup
+//!      −rate_down_p ≤ Δf_p,n ≤ min(cap_p, rate_up_p)     rate limit and cap
+//!      |t_iᵀ J_c,p Δq| ≤ slide                      no commanded tangential sliding
+//!      ‖t-part of (f_p + Δf_p)‖ ≤ μ'_p (F_n,p + Δf_p,n) + σ_p    friction cone (SOC)
 //!      σ ≥ 0
 //! ```
 //!
-//! `μ'_p = μ_p (1 − margin)`. The slack makes every problem feasible (Δq = 0 with a large
-//! σ satisfies every row), so a failed solve is numerical, never a modelling accident.
-//! Pads outside the model keep their rows with zero coefficients and rows that cannot bind.
+//! `μ'_p = μ_p (1 − margin)`, `W = diag(1, 1, 1, L², L², L²)`. The slack makes every problem
+//! feasible (Δq = 0 with a large σ satisfies every row), so a failed solve is numerical,
+//! never a modelling accident. `H` must be block-structured by finger chain (entries
+//! outside the union of the pads' chain blocks are ignored). Pads outside the model keep
+//! their rows, with their force changes pinned to zero and rows that cannot bind.
 
 use super::QpStatus;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT,
-    SecondOrderConeT, SupportedConeT,
+    SecondOrderConeT, SupportedConeT, ZeroConeT,
 };
 use nalgebra::{DMatrix, DVector, Vector3};
 
-/// Nonnegative rows per pad: cap, rate up, rate down, four slide rows, slack ≥ 0.
-const PAD_ROWS: usize = 8;
+/// Nonnegative rows per pad: normal-force upper bound, rate down, four slide rows, slack ≥ 0.
+const PAD_ROWS: usize = 7;
 
 /// Per-pad data of one force QP.
 #[derive(Clone, Debug, PartialEq)]
@@ -81,10 +86,17 @@ pub struct ForceQpData {
     pub lower: DVector<f64>,
     /// Upper bounds of Δq.
     pub upper: DVector<f64>,
-    /// Force change per Δq, 3P × n (the grasp model's `M`).
+    /// Force change per Δq, 3P × n (the grasp model's `M`, scaled).
     pub m: DMatrix<f64>,
     /// Contact Jacobians, 3P × n (the grasp model's `J`).
     pub j: DMatrix<f64>,
+    /// Object motion per Δq, 6 × n (the grasp model's `X`).
+    pub x: nalgebra::Matrix6xX<f64>,
+    /// Weight of the normal-force changes `w_f`, per N².
+    pub w_force: f64,
+    /// Weight of the object's motion `w_x`, per m², and the length `L` that turns its
+    /// rotation into motion, m.
+    pub w_move: (f64, f64),
     /// Per pad.
     pub pads: Vec<PadRows>,
     /// Quadratic and linear penalties of the cone slacks (ρ₂, ρ₁).
@@ -101,6 +113,9 @@ impl ForceQpData {
             upper: DVector::zeros(n),
             m: DMatrix::zeros(3 * pads, n),
             j: DMatrix::zeros(3 * pads, n),
+            x: nalgebra::Matrix6xX::zeros(n),
+            w_force: 0.0,
+            w_move: (0.0, 0.03),
             pads: vec![PadRows::default(); pads],
             slack: (1e3, 1e2),
         }
@@ -133,19 +148,26 @@ pub fn tangent_basis(n: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
 
 #[derive(Clone, Copy, Debug)]
 enum Entry {
+    /// Δq column j in pad p's force row d: −(B_p M_p)[d, j].
+    ForceRow(usize, usize, usize),
+    /// Δq column j in object-motion row k: −X[k, j].
+    MoveRow(usize, usize),
+    /// A lifted variable's own +1 in its equality row.
+    One,
     Upper,
     Lower,
-    /// Pad p's normal-force row (cap, rate up: +a; rate down: −a) at joint j.
-    Normal(usize, usize, f64),
     /// Pad p's slide row on tangent i with sign, joint j.
     Slide(usize, usize, usize, f64),
+    /// Δf_p,n in its pad's upper (+1) or lower (−1) bound row.
+    NormalBound(f64),
     /// Slack of pad p in its nonnegative row.
     SlackNonneg,
-    /// Pad p's cone row 0 at joint j (−μ' a), row 1/2 (−t_iᵀ M).
-    Cone0(usize, usize),
-    ConeT(usize, usize, usize),
-    /// Slack in pad p's cone row 0.
-    SlackCone,
+    /// Δf_p,n in pad p's cone row 0: −μ'.
+    Cone0(usize),
+    /// Δf_p,t in pad p's cone row 1 or 2: −1.
+    ConeT(usize),
+    /// Slack of pad p in its cone row 0: −1.
+    SlackCone(usize),
 }
 
 /// The force QP with its fixed pattern and solver.
@@ -158,7 +180,7 @@ pub struct ForceQp {
     a_entries: Vec<Entry>,
     q: Vec<f64>,
     b: Vec<f64>,
-    /// Divisor of each row (cones: one per cone).
+    /// Divisor of each row (a cone: one for its three rows).
     row_scale: Vec<f64>,
     kappa: f64,
     cones: Vec<SupportedConeT<f64>>,
@@ -167,7 +189,7 @@ pub struct ForceQp {
     sol: ForceQpSolution,
     /// Per pad: tangent basis of the tick.
     basis: Vec<(Vector3<f64>, Vector3<f64>)>,
-    /// Per pad: `a_p` and `t_iᵀ M_p` of the tick (3 × n: normal, t₁, t₂).
+    /// Per pad: `B_p M_p` of the tick (3 × n: normal, t₁, t₂).
     rows: Vec<nalgebra::Matrix3xX<f64>>,
 }
 
@@ -181,19 +203,26 @@ impl std::fmt::Debug for ForceQp {
 }
 
 impl ForceQp {
-    /// A QP over `n` joints and `pads` pads; `chains[p]` are the joints that move pad `p`
-    /// (the slide rows touch only those).
+    /// A QP over `n` joints and `pads` pads; `chains[p]` are the joints that move pad `p`.
     pub fn new(n: usize, chains: &[Vec<usize>]) -> Self {
         let pads = chains.len();
-        let nv = n + pads;
-        // P: dense upper triangle over the joints (the force terms couple every joint
-        // through the object), diagonal over the slacks.
+        let nv = n + pads + 3 * pads + 6;
+        // P: the union of the chains' blocks over Δq, and the diagonal of everything.
+        let mut mask = vec![false; n * n];
+        for c in chains {
+            for &i in c {
+                for &j in c {
+                    mask[j * n + i] = true;
+                }
+            }
+        }
         let mut colptr = vec![0];
         let mut rowval = Vec::new();
         let mut p_entries = Vec::new();
         for col in 0..nv {
             for row in 0..=col {
-                if (row < n && col < n) || row == col {
+                let keep = row == col || (col < n && mask[col * n + row]);
+                if keep {
                     rowval.push(row);
                     p_entries.push((row, col));
                 }
@@ -201,52 +230,74 @@ impl ForceQp {
             colptr.push(rowval.len());
         }
         let p = CscMatrix::new(nv, nv, colptr, rowval.clone(), vec![0.0; rowval.len()]);
+        let zero = Self::zero_rows(pads);
         let nonneg = 2 * n + PAD_ROWS * pads;
-        let rows = nonneg + 3 * pads;
+        let rows = zero + nonneg + 3 * pads;
+        let base = |pi: usize| zero + 2 * n + PAD_ROWS * pi;
+        let cone = |pi: usize| zero + nonneg + 3 * pi;
         let mut colptr = vec![0];
         let mut rowval = Vec::new();
         let mut entries = Vec::new();
         for j in 0..n {
-            rowval.push(j);
+            for pi in 0..pads {
+                for d in 0..3 {
+                    rowval.push(3 * pi + d);
+                    entries.push(Entry::ForceRow(pi, d, j));
+                }
+            }
+            for k in 0..6 {
+                rowval.push(3 * pads + k);
+                entries.push(Entry::MoveRow(k, j));
+            }
+            rowval.push(zero + j);
             entries.push(Entry::Upper);
-            rowval.push(n + j);
+            rowval.push(zero + n + j);
             entries.push(Entry::Lower);
             for (pi, chain) in chains.iter().enumerate() {
-                let base = 2 * n + PAD_ROWS * pi;
-                for (k, sign) in [(0, 1.0), (1, 1.0), (2, -1.0)] {
-                    rowval.push(base + k);
-                    entries.push(Entry::Normal(pi, j, sign));
-                }
                 if chain.contains(&j) {
                     for (k, (t, sign)) in [(0, 1.0), (0, -1.0), (1, 1.0), (1, -1.0)]
                         .into_iter()
                         .enumerate()
                     {
-                        rowval.push(base + 3 + k);
+                        rowval.push(base(pi) + 2 + k);
                         entries.push(Entry::Slide(pi, t, j, sign));
                     }
                 }
             }
-            for pi in 0..pads {
-                let base = nonneg + 3 * pi;
-                rowval.push(base);
-                entries.push(Entry::Cone0(pi, j));
-                rowval.push(base + 1);
-                entries.push(Entry::ConeT(pi, 0, j));
-                rowval.push(base + 2);
-                entries.push(Entry::ConeT(pi, 1, j));
-            }
             colptr.push(rowval.len());
         }
         for pi in 0..pads {
-            rowval.push(2 * n + PAD_ROWS * pi + 7);
+            rowval.push(base(pi) + 6);
             entries.push(Entry::SlackNonneg);
-            rowval.push(nonneg + 3 * pi);
-            entries.push(Entry::SlackCone);
+            rowval.push(cone(pi));
+            entries.push(Entry::SlackCone(pi));
+            colptr.push(rowval.len());
+        }
+        for pi in 0..pads {
+            for d in 0..3 {
+                rowval.push(3 * pi + d);
+                entries.push(Entry::One);
+                if d == 0 {
+                    rowval.push(base(pi));
+                    entries.push(Entry::NormalBound(1.0));
+                    rowval.push(base(pi) + 1);
+                    entries.push(Entry::NormalBound(-1.0));
+                    rowval.push(cone(pi));
+                    entries.push(Entry::Cone0(pi));
+                } else {
+                    rowval.push(cone(pi) + d);
+                    entries.push(Entry::ConeT(pi));
+                }
+                colptr.push(rowval.len());
+            }
+        }
+        for k in 0..6 {
+            rowval.push(3 * pads + k);
+            entries.push(Entry::One);
             colptr.push(rowval.len());
         }
         let a = CscMatrix::new(rows, nv, colptr, rowval.clone(), vec![0.0; rowval.len()]);
-        let mut cones = vec![NonnegativeConeT(nonneg)];
+        let mut cones = vec![ZeroConeT(zero), NonnegativeConeT(nonneg)];
         cones.extend((0..pads).map(|_| SecondOrderConeT(3)));
         let settings = DefaultSettingsBuilder::default()
             .verbose(false)
@@ -255,9 +306,9 @@ impl ForceQp {
             .iterative_refinement_enable(false)
             .static_regularization_enable(false)
             .max_step_fraction(0.999)
-            .tol_gap_abs(1e-8)
-            .tol_gap_rel(1e-8)
-            .tol_feas(1e-8)
+            .tol_gap_abs(1e-6)
+            .tol_gap_rel(1e-6)
+            .tol_feas(1e-6)
             .max_iter(50)
             .build()
             .expect("valid settings");
@@ -286,11 +337,21 @@ impl ForceQp {
         }
     }
 
-    /// The current constraints densely, each row as `a x ≤ b` for the nonnegative rows and
-    /// the cone rows as stored (`b − A x` in the cone), unscaled (for checks).
+    fn zero_rows(pads: usize) -> usize {
+        3 * pads + 6
+    }
+
+    /// Number of variables: Δq, σ, Δf, Δx.
+    pub fn num_variables(&self) -> usize {
+        self.n + 4 * self.pads + 6
+    }
+
+    /// The current constraints densely and unscaled, rows in order: the 3P + 6 equalities
+    /// (`A x = b`), the nonnegative rows (`A x ≤ b`), then 3 rows per pad's cone
+    /// (`b − A x` in the cone) (for checks).
     pub fn dense_constraints(&self) -> (DMatrix<f64>, DVector<f64>) {
         let rows = self.b.len();
-        let nv = self.n + self.pads;
+        let nv = self.num_variables();
         let mut a = DMatrix::zeros(rows, nv);
         for col in 0..nv {
             for k in self.a.colptr[col]..self.a.colptr[col + 1] {
@@ -307,7 +368,12 @@ impl ForceQp {
         self.sol.slack[p]
     }
 
-    /// Number of nonnegative rows (the cone rows follow, 3 per pad).
+    /// Number of equality rows (3P + 6; the nonnegative rows follow, then the cones).
+    pub fn equality_rows(&self) -> usize {
+        Self::zero_rows(self.pads)
+    }
+
+    /// Number of nonnegative rows.
     pub fn nonneg_rows(&self) -> usize {
         2 * self.n + PAD_ROWS * self.pads
     }
@@ -333,10 +399,12 @@ impl ForceQp {
             && d.g.iter().all(|v| v.is_finite())
             && d.m.iter().all(|v| v.is_finite())
             && d.j.iter().all(|v| v.is_finite())
+            && d.x.iter().all(|v| v.is_finite())
             && d.lower.iter().all(|v| v.is_finite())
             && d.upper.iter().all(|v| v.is_finite())
-            && d.slack.0.is_finite()
-            && d.slack.1.is_finite();
+            && [d.slack.0, d.slack.1, d.w_force, d.w_move.0, d.w_move.1]
+                .iter()
+                .all(|v| v.is_finite());
         if !finite || d.h.nrows() != n || d.pads.len() != pads || d.m.nrows() != 3 * pads {
             fail(&mut self.sol, QpStatus::NonFiniteInput);
             return &self.sol;
@@ -352,32 +420,45 @@ impl ForceQp {
             let r = &mut self.rows[pi];
             for j in 0..n {
                 let col = Vector3::new(mp[(0, j)], mp[(1, j)], mp[(2, j)]);
-                if pd.active {
-                    r[(0, j)] = pd.normal.dot(&col);
-                    r[(1, j)] = t1.dot(&col);
-                    r[(2, j)] = t2.dot(&col);
-                } else {
-                    r[(0, j)] = 0.0;
-                    r[(1, j)] = 0.0;
-                    r[(2, j)] = 0.0;
-                }
+                let on = if pd.active { 1.0 } else { 0.0 };
+                r[(0, j)] = on * pd.normal.dot(&col);
+                r[(1, j)] = on * t1.dot(&col);
+                r[(2, j)] = on * t2.dot(&col);
             }
         }
+        let nf = n + pads;
+        let nx = nf + 3 * pads;
+        let (wx, len) = d.w_move;
         for (k, &(r, c)) in self.p_entries.iter().enumerate() {
-            self.p.nzval[k] = if r < n && c < n {
+            self.p.nzval[k] = if c < n {
                 0.5 * (d.h[(r, c)] + d.h[(c, r)])
-            } else {
+            } else if c < nf {
                 d.slack.0
+            } else if c < nx {
+                // Only the normal component of Δf is weighted.
+                if (c - nf) % 3 == 0 {
+                    2.0 * d.w_force
+                } else {
+                    0.0
+                }
+            } else if c - nx < 3 {
+                2.0 * wx
+            } else {
+                2.0 * wx * len * len
             };
         }
+        self.q.iter_mut().for_each(|v| *v = 0.0);
         self.q[..n].copy_from_slice(d.g.as_slice());
-        self.q[n..].iter_mut().for_each(|v| *v = d.slack.1);
+        self.q[n..nf].iter_mut().for_each(|v| *v = d.slack.1);
         for k in 0..self.a_entries.len() {
             let e = self.a_entries[k];
+            let cone_on = |pi: usize| d.pads[pi].active && d.pads[pi].cone;
             self.a.nzval[k] = match e {
+                Entry::ForceRow(pi, dd, j) => -self.rows[pi][(dd, j)],
+                Entry::MoveRow(kk, j) => -d.x[(kk, j)],
+                Entry::One => 1.0,
                 Entry::Upper => 1.0,
                 Entry::Lower => -1.0,
-                Entry::Normal(pi, j, sign) => sign * self.rows[pi][(0, j)],
                 Entry::Slide(pi, t, j, sign) => {
                     if d.pads[pi].active {
                         let tv = if t == 0 {
@@ -391,50 +472,47 @@ impl ForceQp {
                         0.0
                     }
                 }
+                Entry::NormalBound(sign) => sign,
                 Entry::SlackNonneg => -1.0,
-                Entry::Cone0(pi, j) if d.pads[pi].cone => -d.pads[pi].mu * self.rows[pi][(0, j)],
-                Entry::ConeT(pi, t, j) if d.pads[pi].cone => -self.rows[pi][(1 + t, j)],
-                Entry::Cone0(..) | Entry::ConeT(..) => 0.0,
-                Entry::SlackCone => {
-                    let pd = &d.pads[pi_of_slack(&self.a, k, n)];
-                    if pd.active && pd.cone { -1.0 } else { 0.0 }
-                }
+                Entry::Cone0(pi) if cone_on(pi) => -d.pads[pi].mu,
+                Entry::ConeT(pi) if cone_on(pi) => -1.0,
+                Entry::SlackCone(pi) if cone_on(pi) => -1.0,
+                Entry::Cone0(_) | Entry::ConeT(_) | Entry::SlackCone(_) => 0.0,
             };
         }
+        let zero = self.equality_rows();
+        self.b[..zero].iter_mut().for_each(|v| *v = 0.0);
         for j in 0..n {
-            self.b[j] = d.upper[j];
-            self.b[n + j] = -d.lower[j];
+            self.b[zero + j] = d.upper[j];
+            self.b[zero + n + j] = -d.lower[j];
         }
         let nonneg = self.nonneg_rows();
         for (pi, pd) in d.pads.iter().enumerate() {
-            let base = 2 * n + PAD_ROWS * pi;
-            let cone = nonneg + 3 * pi;
+            let base = zero + 2 * n + PAD_ROWS * pi;
+            let cone = zero + nonneg + 3 * pi;
             if pd.active {
-                let (t1, t2) = self.basis[pi];
-                self.b[base] = pd.cap.max(0.0);
-                self.b[base + 1] = pd.rate_up.max(0.0);
-                self.b[base + 2] = pd.rate_down.max(0.0);
+                self.b[base] = pd.cap.min(pd.rate_up).max(0.0);
+                self.b[base + 1] = pd.rate_down.max(0.0);
                 for k in 0..4 {
-                    self.b[base + 3 + k] = pd.slide.max(0.0);
-                }
-                if pd.cone {
-                    self.b[cone] = pd.mu * pd.normal.dot(&pd.force);
-                    self.b[cone + 1] = t1.dot(&pd.force);
-                    self.b[cone + 2] = t2.dot(&pd.force);
-                } else {
-                    self.b[cone] = 1.0;
-                    self.b[cone + 1] = 0.0;
-                    self.b[cone + 2] = 0.0;
+                    self.b[base + 2 + k] = pd.slide.max(0.0);
                 }
             } else {
-                for k in 0..7 {
+                // Δf is pinned to zero by its equality row; these cannot bind.
+                for k in 0..6 {
                     self.b[base + k] = 1.0;
                 }
+            }
+            self.b[base + 6] = 0.0;
+            if pd.active && pd.cone {
+                let (t1, t2) = self.basis[pi];
+                self.b[cone] = pd.mu * pd.normal.dot(&pd.force);
+                self.b[cone + 1] = t1.dot(&pd.force);
+                self.b[cone + 2] = t2.dot(&pd.force);
+            } else {
                 self.b[cone] = 1.0;
                 self.b[cone + 1] = 0.0;
                 self.b[cone + 2] = 0.0;
             }
-            self.b[base + 7] = 0.0;
         }
         self.equilibrate();
         let clarabel = crate::probe::Dependency::enter();
@@ -483,7 +561,7 @@ impl ForceQp {
         }
         self.sol.status = status;
         self.sol.dq.copy_from_slice(&sol.x[..n]);
-        self.sol.slack.copy_from_slice(&sol.x[n..]);
+        self.sol.slack.copy_from_slice(&sol.x[n..nf]);
         self.sol.iterations = sol.iterations;
         &self.sol
     }
@@ -497,9 +575,9 @@ impl ForceQp {
             let r = self.a.rowval[k];
             self.row_scale[r] = self.row_scale[r].max(v.abs());
         }
-        let nonneg = self.nonneg_rows();
+        let first_cone = self.equality_rows() + self.nonneg_rows();
         for pi in 0..self.pads {
-            let c = nonneg + 3 * pi;
+            let c = first_cone + 3 * pi;
             let s = self.row_scale[c..c + 3]
                 .iter()
                 .fold(0.0_f64, |a, b| a.max(*b));
@@ -531,9 +609,4 @@ impl ForceQp {
         self.p.nzval.iter_mut().for_each(|v| *v *= self.kappa);
         self.q.iter_mut().for_each(|v| *v *= self.kappa);
     }
-}
-
-/// The pad of the slack column holding stored entry `k`.
-fn pi_of_slack(a: &CscMatrix<f64>, k: usize, n: usize) -> usize {
-    a.colptr.partition_point(|&p| p <= k) - 1 - n
 }
