@@ -91,20 +91,27 @@ fn qp_holds_with_under_5_mm_of_slip_and_restores_the_margin_within_half_a_second
     assert_eq!(trial("open-loop").margin_recovered_at[0], None);
 }
 
-/// The baselines act and the hand still touches the cube at the end, but under the strict
-/// outcome (two pads in contact, displacement within 10 mm at the end) neither holds this
-/// payload: the qp controller's
-/// margin over them is what the testbed exists to show.
+/// The baselines with their former defaults (gradient step 0.005, grip push 0.5 mm per
+/// tick) act but lose this payload under the strict outcome (two pads in contact, within
+/// 10 mm); with the defaults tuned on the studies' training seeds (0.00025 and 0.25 mm)
+/// both hold it. A baseline worth beating is a tuned one.
 #[test]
-fn the_lessons_gradient_step_and_the_grip_baseline_act_but_move_the_cube_beyond_10_mm() {
+fn the_baselines_lose_the_payload_with_their_former_defaults_and_hold_it_tuned() {
+    let former = ControllerConfig {
+        step_size: 0.005,
+        grip_step: 0.0005,
+        ..Default::default()
+    };
     for name in ["gradient", "grip"] {
-        let o = trial(name);
+        let o = trial_with(name, 2.0, &former, WorldConfig::default());
         assert!(
             o.statuses.get(&ControlStatus::Step).copied().unwrap_or(0) > 0,
             "{name} acted"
         );
         assert_eq!(o.outcome, GraspOutcome::Lost, "{name}");
-        assert!(o.max_slip > 10e-3, "{name}: {:.2} mm", o.max_slip * 1e3);
+        let tuned = trial(name);
+        assert!(tuned.held, "{name} tuned: {:?}", tuned.outcome);
+        assert!(tuned.max_slip <= 10e-3, "{name}: {:.2} mm", tuned.max_slip * 1e3);
     }
 }
 
