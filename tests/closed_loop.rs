@@ -111,7 +111,11 @@ fn the_baselines_lose_the_payload_with_their_former_defaults_and_hold_it_tuned()
         assert_eq!(o.outcome, GraspOutcome::Lost, "{name}");
         let tuned = trial(name);
         assert!(tuned.held, "{name} tuned: {:?}", tuned.outcome);
-        assert!(tuned.max_slip <= 10e-3, "{name}: {:.2} mm", tuned.max_slip * 1e3);
+        assert!(
+            tuned.max_slip <= 10e-3,
+            "{name}: {:.2} mm",
+            tuned.max_slip * 1e3
+        );
     }
 }
 

@@ -281,6 +281,8 @@ fn run_controller(path: &Path, spec: Scenario, hand: &HandModel) -> ControllerRe
                         // To the microsecond, like the recovery times.
                         median_delay: o.slip_score.median_delay.map(|d| (d * 1e6).round() / 1e6),
                     },
+                    settled_margin_share: o.settling.margin_share,
+                    force_ripple: o.settling.force_ripple.and_then(fin),
                 }),
             }
         }
@@ -348,6 +350,14 @@ pub struct TrialMetrics {
     /// The slip flag against true slip over the trial.
     #[serde(default)]
     pub slip_flag: SlipFlagCounts,
+    /// Share of the settled ticks (from 0.3 s after each perturbation's end) whose true
+    /// minimum margin is above 0.01 N: see [`crate::metrics::Settling`].
+    #[serde(default)]
+    pub settled_margin_share: Option<f64>,
+    /// The normal forces' oscillation above 3 Hz in the settled window, as a share of
+    /// their mean (the worst planned pad).
+    #[serde(default)]
+    pub force_ripple: Option<f64>,
 }
 
 /// One trial's slip flag against true slip (per pad per tick).

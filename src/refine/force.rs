@@ -81,7 +81,7 @@ pub struct ForceConfig {
     pub learn: bool,
     /// See `learn`, s (default 1).
     pub learn_stale: f64,
-    /// Converged when the cone slacks sum below this, N (default 0.005), and no normal
+    /// Converged when the cone slacks sum below this, N (default 0.005), and no contact
     /// force would change by more than `force_deadband`.
     pub converge_slack: f64,
     /// See `converge_slack`, N (default 0.03: about 3σ of a magnetic skin's force noise
@@ -505,7 +505,8 @@ impl Controller for ForceQpController {
         };
         let slack: f64 = sol.slack.iter().sum();
         self.dq.copy_from(&sol.dq);
-        // The commanded normal-force change per pad (scaled model), N.
+        // The commanded force change per pad (scaled model), N: normal and tangential (a
+        // solution may meet a cone by moving load between pads rather than by squeezing).
         let mut cmd = 0.0_f64;
         for p in 0..self.pending.len() {
             if self.grasp.active[p] {
@@ -515,7 +516,7 @@ impl Controller for ForceQpController {
                     df += Vector3::new(mp[(0, j)], mp[(1, j)], mp[(2, j)]) * self.dq[j];
                 }
                 self.df[p] = df;
-                cmd = cmd.max(self.df[p].dot(&self.grasp.normals[p]).abs());
+                cmd = cmd.max(self.df[p].norm());
             }
         }
         if !self.progress(slack, cmd) {
@@ -642,7 +643,7 @@ impl ForceQpController {
 
     /// Convergence and stall, measured on the force targets; returns whether to apply the
     /// solution. Converged when the predicted forces meet the cone margin (slacks below
-    /// `converge_slack`) and the solution would change no normal force by more than
+    /// `converge_slack`) and the solution would change no contact force by more than
     /// `force_deadband` (what is left is noise: applying it only stirs the contacts).
     /// Stalled when for `stall_ticks` the slacks stay up but nothing moves the forces
     /// (caps, limits or windup reached).
