@@ -87,6 +87,9 @@ pub struct ForceConfig {
     /// See `converge_slack`, N (default 0.03: about 3σ of a magnetic skin's force noise
     /// over a control period).
     pub force_deadband: f64,
+    /// Converged only when the measured friction use is at most `1 − cone_margin` plus
+    /// this (default 0.05: about 2σ of the magnetic skin's h noise).
+    pub converge_band: f64,
 }
 
 impl Default for ForceConfig {
@@ -111,6 +114,7 @@ impl Default for ForceConfig {
             learn_stale: 1.0,
             converge_slack: 0.005,
             force_deadband: 0.03,
+            converge_band: 0.05,
         }
     }
 }
@@ -165,6 +169,7 @@ impl ForceConfig {
         pos(self.learn_stale, "learn_stale")?;
         nonneg(self.converge_slack, "converge_slack")?;
         nonneg(self.force_deadband, "force_deadband")?;
+        nonneg(self.converge_band, "converge_band")?;
         Ok(())
     }
 }
@@ -505,8 +510,7 @@ impl Controller for ForceQpController {
         };
         let slack: f64 = sol.slack.iter().sum();
         self.dq.copy_from(&sol.dq);
-        // The commanded force change per pad (scaled model), N: normal and tangential (a
-        // solution may meet a cone by moving load between pads rather than by squeezing).
+        // The largest commanded normal-force change (scaled model), N.
         let mut cmd = 0.0_f64;
         for p in 0..self.pending.len() {
             if self.grasp.active[p] {
@@ -516,7 +520,7 @@ impl Controller for ForceQpController {
                     df += Vector3::new(mp[(0, j)], mp[(1, j)], mp[(2, j)]) * self.dq[j];
                 }
                 self.df[p] = df;
-                cmd = cmd.max(self.df[p].norm());
+                cmd = cmd.max(self.df[p].dot(&self.grasp.normals[p]).abs());
             }
         }
         if !self.progress(slack, cmd) {
@@ -642,21 +646,30 @@ impl ForceQpController {
     }
 
     /// Convergence and stall, measured on the force targets; returns whether to apply the
-    /// solution. Converged when the predicted forces meet the cone margin (slacks below
-    /// `converge_slack`) and the solution would change no contact force by more than
-    /// `force_deadband` (what is left is noise: applying it only stirs the contacts).
-    /// Stalled when for `stall_ticks` the slacks stay up but nothing moves the forces
-    /// (caps, limits or windup reached).
+    /// solution (`cmd`: its largest normal-force change, N).
+    ///
+    /// Converged when the solution meets every cone (slacks below `converge_slack`), moves
+    /// no normal force by more than `force_deadband` (what is left is noise) and the
+    /// measured friction use is within `converge_band` of the cone margin: a solution that
+    /// meets the cones only by moving tangential load between pads is not convergence (the
+    /// grasp model's tangential predictions are the least sure), it is applied. Stalled
+    /// when for `stall_ticks` ticks in a row the solutions squeeze nothing (caps, limits,
+    /// windup reached, or only tangential shifting, which has not brought the measured
+    /// use down): refinement stops until there is news.
     fn progress(&mut self, slack: f64, cmd: f64) -> bool {
         let fc = &self.cfg.force;
         let d = &mut self.decision;
-        if cmd < fc.force_deadband && slack <= fc.converge_slack {
+        let quiet = cmd < fc.force_deadband;
+        if quiet
+            && slack <= fc.converge_slack
+            && self.worst_use <= 1.0 - fc.cone_margin + fc.converge_band
+        {
             d.refining = false;
             d.converged += 1;
             self.window = None;
             return false;
         }
-        if self.cfg.stall_ticks == 0 || cmd >= fc.force_deadband {
+        if self.cfg.stall_ticks == 0 || !quiet {
             self.window = None;
             return true;
         }
