@@ -43,7 +43,7 @@ def study_text(path, draws, radius, controller):
     spec = tomllib.loads(text)
     if "montecarlo" in spec:
         # Keep the scenario part only: the study table and its parameters follow it.
-        text = text[: text.index("[montecarlo]")]
+        text = text[: text.index("\n[montecarlo]") + 1]
     err = spec.get("object", {}).get("pose_error", {}).get("xyz", [0.0, 0.0, 0.0])
     lines = [text.rstrip(), "", "[montecarlo]", f"trials = {draws}", "seed = 4242",
              f'controllers = ["{controller}"]', "bins = 2"]
