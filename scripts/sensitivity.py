@@ -8,7 +8,8 @@ object's largest displacement. Near a slip threshold outcomes can be chaotic; a
 controller whose result moves by centimetres for a 0.05 mm change cannot be judged on
 single runs.
 
-Uses only the standard library and the release binary (build it first):
+Uses only the standard library and the release binary (build it first; `CARGO_TARGET_DIR`
+is honoured):
 
     cargo build --release
     python3 scripts/sensitivity.py                      # every shipped scenario, qp
@@ -26,7 +27,8 @@ import tempfile
 import tomllib
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-BIN = ROOT / "target" / "release" / ("tactile-grasp.exe" if os.name == "nt" else "tactile-grasp")
+TARGET = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
+BIN = TARGET / "release" / ("tactile-grasp.exe" if os.name == "nt" else "tactile-grasp")
 
 
 def quantile(v, q):

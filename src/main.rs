@@ -45,7 +45,7 @@ enum Command {
     Scenario {
         /// The scenario file.
         file: PathBuf,
-        /// Override the scenario's controller (open-loop, grip, gradient, qp).
+        /// Override the scenario's controller (open-loop, grip, gradient, qp, qp-lesson).
         #[arg(long)]
         controller: Option<String>,
         /// Run directory (default runs/<scenario>-<controller>).
@@ -106,7 +106,7 @@ enum Command {
         /// Worker threads (default: the number of cores).
         #[arg(long)]
         jobs: Option<usize>,
-        /// Controllers, comma-separated (default: [montecarlo] controllers, else all four).
+        /// Controllers, comma-separated (default: [montecarlo] controllers, else all five).
         #[arg(long, value_delimiter = ',')]
         controllers: Option<Vec<String>>,
         /// Output folder (default runs/montecarlo/<study>, or .../<study>-shard<K>of<N>).
@@ -227,7 +227,7 @@ enum Command {
         /// Main-phase duration, s.
         #[arg(long, default_value_t = 2.0)]
         duration: f64,
-        /// Controllers, comma-separated (open-loop, grip, gradient, qp).
+        /// Controllers, comma-separated (open-loop, grip, gradient, qp, qp-lesson).
         #[arg(
             long,
             value_delimiter = ',',

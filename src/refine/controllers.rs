@@ -1,4 +1,5 @@
-//! The four controllers and the decision flow they share (lesson Problem 5).
+//! The baselines, the lesson's QP (`qp-lesson`) and the decision flow they share (lesson
+//! Problem 5); the force-level `qp` is in `force.rs`.
 
 use super::{
     ControlInput, ControlOutput, ControlStatus, Controller, CostConfig, LocalModel, LocalQp,
@@ -547,7 +548,7 @@ impl Controller for GradientController {
     }
 }
 
-/// `qp`: the lesson's local QP with linearised slip margins `h + ∇hᵀ Δq ≤ −margin`
+/// `qp-lesson`: the lesson's local QP with linearised slip margins `h + ∇hᵀ Δq ≤ −margin`
 /// (penalised slack), joint limits and a trust region, solved with Clarabel.
 #[derive(Debug)]
 pub struct QpController {
@@ -750,8 +751,8 @@ impl QpController {
     }
 }
 
-/// Builds a controller by name (`open-loop`, `grip`, `gradient`, `qp`); `None` for an
-/// unknown name.
+/// Builds a controller by name (`open-loop`, `grip`, `gradient`, `qp`, `qp-lesson`); `None`
+/// for an unknown name.
 pub fn by_name(
     name: &str,
     hand: &HandModel,

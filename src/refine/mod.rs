@@ -1,8 +1,9 @@
-//! Refinement controllers: the lesson's local QP (Clarabel), its projected gradient step,
-//! and two baselines, behind one interface.
+//! Refinement controllers behind one interface: `qp`, force-level refinement on the
+//! lesson's complete model (grasp map, balance, friction cones; Clarabel), the lesson's QP
+//! as first built (`qp-lesson`), its projected gradient step, and two baselines.
 //!
-//! A controller sees a [`ControlInput`]: time, measured joint angles, current joint
-//! targets, contact estimates and the plan. Nothing else: no world, no ground truth. It
+//! A controller sees a [`ControlInput`]: time, the control period, measured joint angles,
+//! current joint targets, contact estimates and the plan. Nothing else: no world, no ground truth. It
 //! returns a change of the joint targets and what it did.
 
 mod controllers;
@@ -94,7 +95,7 @@ pub struct ControlOutput {
 
 /// The interface of every controller.
 pub trait Controller: Send {
-    /// Its name (`open-loop`, `grip`, `gradient`, `qp`).
+    /// Its name (`open-loop`, `grip`, `gradient`, `qp`, `qp-lesson`).
     fn name(&self) -> &'static str;
     /// Control rate as a divisor of the physics rate.
     fn rate_divisor(&self) -> usize;

@@ -290,7 +290,7 @@ impl SensorSpec {
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct ControllerSpec {
-    /// `open-loop`, `grip`, `gradient` or `qp` (default `qp`).
+    /// `open-loop`, `grip`, `gradient`, `qp` or `qp-lesson` (default `qp`).
     #[serde(default = "d_ctrl")]
     pub name: String,
     /// Control rate divisor (default 10).
