@@ -17,11 +17,36 @@ use tactile_grasp::grasp::GraspSetup;
 use tactile_grasp::model::HandModel;
 use tactile_grasp::refine::{Controller, ControllerConfig, ForceQpController, QpController};
 
-fn qp_tick(c: &mut Criterion) {
+/// Sorted wall times of 2000 calls of `f`, µs (`f` returns what it times: its setup, if
+/// any, comes before `Instant::now` through `prepare`).
+fn timed(mut prepare: impl FnMut(), mut f: impl FnMut()) -> Vec<f64> {
+    let mut times: Vec<f64> = (0..2000)
+        .map(|_| {
+            prepare();
+            let t = Instant::now();
+            f();
+            t.elapsed().as_secs_f64() * 1e6
+        })
+        .collect();
+    times.sort_by(|a, b| a.total_cmp(b));
+    times
+}
+
+/// The fixture: the four-finger hand holding the cube, the QP input, and the world.
+fn fixture() -> (
+    HandModel,
+    tactile_grasp::sim::World,
+    tactile_grasp::bench::QpFixture,
+) {
     let hand = HandModel::load("assets/hands/four_finger/hand.toml").unwrap();
     let setup = GraspSetup::four_finger_cube(&hand).unwrap();
     let mut world = tactile_grasp::bench::held(&hand, &setup).unwrap();
     let fx = tactile_grasp::bench::QpFixture::new(&hand, &mut world);
+    (hand, world, fx)
+}
+
+fn qp_tick(c: &mut Criterion) {
+    let (hand, _world, fx) = fixture();
     let (n, pitches) = (hand.num_joints(), &fx.pitches);
     let mut qp = QpController::new(&hand, pitches, &ControllerConfig::default());
     let input = fx.input();
@@ -35,14 +60,12 @@ fn qp_tick(c: &mut Criterion) {
     c.bench_function("qp_control_tick/four_finger_16dof", |b| {
         b.iter(|| black_box(qp.control(&input, &mut delta).cost))
     });
-    let mut times: Vec<f64> = (0..2000)
-        .map(|_| {
-            let t = Instant::now();
+    let times = timed(
+        || {},
+        || {
             black_box(qp.control(&input, &mut delta));
-            t.elapsed().as_secs_f64() * 1e6
-        })
-        .collect();
-    times.sort_by(|a, b| a.total_cmp(b));
+        },
+    );
     println!(
         "qp_control_tick/four_finger_16dof over 2000 ticks: median {:.1} us, p99 {:.1} us, {:?}",
         times[1000],
@@ -78,10 +101,7 @@ fn qp_tick(c: &mut Criterion) {
 }
 
 fn force_qp_tick(c: &mut Criterion) {
-    let hand = HandModel::load("assets/hands/four_finger/hand.toml").unwrap();
-    let setup = GraspSetup::four_finger_cube(&hand).unwrap();
-    let mut world = tactile_grasp::bench::held(&hand, &setup).unwrap();
-    let fx = tactile_grasp::bench::QpFixture::new(&hand, &mut world);
+    let (hand, mut world, fx) = fixture();
     let n = hand.num_joints();
     let mut qp = ForceQpController::new(&hand, &fx.pitches, &ControllerConfig::default());
     let input = fx.input();
@@ -98,37 +118,33 @@ fn force_qp_tick(c: &mut Criterion) {
             black_box(qp.control(&input, &mut delta).cost)
         })
     });
-    let mut times: Vec<f64> = (0..2000)
-        .map(|_| {
-            qp.reset();
-            let t = Instant::now();
-            black_box(qp.control(&input, &mut delta));
-            t.elapsed().as_secs_f64() * 1e6
-        })
-        .collect();
-    times.sort_by(|a, b| a.total_cmp(b));
+    let times = {
+        let qp = std::cell::RefCell::new(&mut qp);
+        timed(
+            || qp.borrow_mut().reset(),
+            || {
+                black_box(qp.borrow_mut().control(&input, &mut delta));
+            },
+        )
+    };
     let tick = times[1000];
-    let mut steps: Vec<f64> = (0..2000)
-        .map(|_| {
-            let t = Instant::now();
+    let steps = timed(
+        || {},
+        || {
             black_box(world.step());
-            t.elapsed().as_secs_f64() * 1e6
-        })
-        .collect();
-    steps.sort_by(|a, b| a.total_cmp(b));
+        },
+    );
     // The Clarabel solve alone, on the tick's data, on a solver of its own.
     let data = qp.last_data().clone();
     let mut solver = tactile_grasp::refine::ForceQp::new(n, qp.chains());
     let first = solver.solve(&data).status;
     assert!(first.is_usable(), "{first:?}");
-    let mut solves: Vec<f64> = (0..2000)
-        .map(|_| {
-            let t = Instant::now();
+    let solves = timed(
+        || {},
+        || {
             black_box(solver.solve(&data).iterations);
-            t.elapsed().as_secs_f64() * 1e6
-        })
-        .collect();
-    solves.sort_by(|a, b| a.total_cmp(b));
+        },
+    );
     println!(
         "force_qp_solve alone: median {:.1} us, {} iterations",
         solves[1000],

@@ -94,20 +94,7 @@ impl Default for ControllerConfig {
 impl ControllerConfig {
     /// Checks every value; the message names the field.
     pub fn validate(&self) -> Result<(), String> {
-        let pos = |v: f64, f: &str| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(format!("{f}: expected a finite value > 0, got {v}"))
-            }
-        };
-        let nonneg = |v: f64, f: &str| {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(format!("{f}: expected a finite value >= 0, got {v}"))
-            }
-        };
+        let (pos, nonneg) = (positive, non_negative);
         if self.rate_divisor == 0 {
             return Err("rate_divisor: expected >= 1".into());
         }
@@ -131,6 +118,33 @@ impl ControllerConfig {
         nonneg(self.stall_progress, "stall_progress")?;
         nonneg(self.rearm_margin, "rearm_margin")?;
         self.force.validate()
+    }
+}
+
+/// `Ok` for a finite value > 0, else the message naming `field`.
+pub(super) fn positive(v: f64, field: &str) -> Result<(), String> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(format!("{field}: expected a finite value > 0, got {v}"))
+    }
+}
+
+/// `Ok` for a finite value ≥ 0, else the message naming `field`.
+pub(super) fn non_negative(v: f64, field: &str) -> Result<(), String> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(format!("{field}: expected a finite value >= 0, got {v}"))
+    }
+}
+
+/// `Ok` for a finite value in [0, 1), else the message naming `field`.
+pub(super) fn fraction(v: f64, field: &str) -> Result<(), String> {
+    if v.is_finite() && (0.0..1.0).contains(&v) {
+        Ok(())
+    } else {
+        Err(format!("{field}: expected a value in [0, 1), got {v}"))
     }
 }
 

@@ -122,39 +122,11 @@ impl Default for ForceConfig {
 impl ForceConfig {
     /// Checks every value; the error names the field.
     pub fn validate(&self) -> Result<(), String> {
-        let pos = |v: f64, f: &str| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(format!("{f}: expected a finite value > 0, got {v}"))
-            }
-        };
-        let nonneg = |v: f64, f: &str| {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(format!("{f}: expected a finite value >= 0, got {v}"))
-            }
-        };
+        use super::controllers::{fraction, non_negative as nonneg, positive as pos};
         pos(self.model.contact_stiffness, "contact_stiffness")?;
-        if !(self.cone_margin.is_finite() && (0.0..1.0).contains(&self.cone_margin)) {
-            return Err(format!(
-                "cone_margin: expected a value in [0, 1), got {}",
-                self.cone_margin
-            ));
-        }
-        if !(self.slip_cone_margin.is_finite() && (0.0..1.0).contains(&self.slip_cone_margin)) {
-            return Err(format!(
-                "slip_cone_margin: expected a value in [0, 1), got {}",
-                self.slip_cone_margin
-            ));
-        }
-        if !(self.arm_margin.is_finite() && (0.0..1.0).contains(&self.arm_margin)) {
-            return Err(format!(
-                "arm_margin: expected a value in [0, 1), got {}",
-                self.arm_margin
-            ));
-        }
+        fraction(self.cone_margin, "cone_margin")?;
+        fraction(self.slip_cone_margin, "slip_cone_margin")?;
+        fraction(self.arm_margin, "arm_margin")?;
         pos(self.force_rate, "force_rate")?;
         pos(self.plausible_use, "plausible_use")?;
         pos(self.force_cap, "force_cap")?;

@@ -27,8 +27,8 @@
 use super::QpStatus;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
-    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT,
-    SecondOrderConeT, SupportedConeT, ZeroConeT,
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, NonnegativeConeT, SecondOrderConeT,
+    SupportedConeT, ZeroConeT,
 };
 use nalgebra::{DMatrix, DVector, Vector3};
 
@@ -191,6 +191,8 @@ pub struct ForceQp {
     basis: Vec<(Vector3<f64>, Vector3<f64>)>,
     /// Per pad: `B_p M_p` of the tick (3 × n: normal, t₁, t₂).
     rows: Vec<nalgebra::Matrix3xX<f64>>,
+    /// Per pad: its cone's rows (kept, so a solve allocates nothing).
+    cone_rows: Vec<std::ops::Range<usize>>,
 }
 
 impl std::fmt::Debug for ForceQp {
@@ -334,6 +336,7 @@ impl ForceQp {
             },
             basis: vec![(Vector3::x(), Vector3::y()); pads],
             rows: vec![nalgebra::Matrix3xX::zeros(n); pads],
+            cone_rows: vec![0..0; pads],
         }
     }
 
@@ -515,50 +518,23 @@ impl ForceQp {
             }
         }
         self.equilibrate();
-        let clarabel = crate::probe::Dependency::enter();
-        let updated = match self.solver.as_mut() {
-            Some(s) => {
-                s.update_P(&self.p.nzval).is_ok()
-                    && s.update_q(&self.q).is_ok()
-                    && s.update_A(&self.a.nzval).is_ok()
-                    && s.update_b(&self.b).is_ok()
+        let sol = match super::qp::run_clarabel(
+            &mut self.solver,
+            &self.p,
+            &self.q,
+            &self.a,
+            &self.b,
+            &self.cones,
+            &self.settings,
+        ) {
+            Ok(sol) => sol,
+            Err((status, iterations)) => {
+                fail(&mut self.sol, status);
+                self.sol.iterations = iterations;
+                return &self.sol;
             }
-            None => false,
         };
-        if !updated {
-            match DefaultSolver::new(
-                &self.p,
-                &self.q,
-                &self.a,
-                &self.b,
-                &self.cones,
-                self.settings.clone(),
-            ) {
-                Ok(s) => self.solver = Some(s),
-                Err(_) => {
-                    fail(&mut self.sol, QpStatus::SetupFailed);
-                    return &self.sol;
-                }
-            }
-        }
-        let solver = self.solver.as_mut().expect("built above");
-        solver.solve();
-        drop(clarabel);
-        let sol = &solver.solution;
         let status = QpStatus::of(sol.status);
-        if !status.is_usable() || sol.x.iter().any(|v| !v.is_finite()) {
-            let iterations = sol.iterations;
-            fail(
-                &mut self.sol,
-                if status.is_usable() {
-                    QpStatus::NumericalError
-                } else {
-                    status
-                },
-            );
-            self.sol.iterations = iterations;
-            return &self.sol;
-        }
         self.sol.status = status;
         self.sol.dq.copy_from_slice(&sol.x[..n]);
         self.sol.slack.copy_from_slice(&sol.x[n..nf]);
@@ -566,47 +542,22 @@ impl ForceQp {
         &self.sol
     }
 
-    /// Rows divided by their largest coefficient (a cone by the largest of its three rows,
-    /// so the cone stays the same), the objective by its largest joint curvature: see
-    /// [`super::LocalQp`] for why.
+    /// Scales the assembled problem in place (each cone's three rows by one factor): see
+    /// [`super::qp::equilibrate`].
     fn equilibrate(&mut self) {
-        self.row_scale.fill(0.0);
-        for (k, v) in self.a.nzval.iter().enumerate() {
-            let r = self.a.rowval[k];
-            self.row_scale[r] = self.row_scale[r].max(v.abs());
-        }
         let first_cone = self.equality_rows() + self.nonneg_rows();
         for pi in 0..self.pads {
-            let c = first_cone + 3 * pi;
-            let s = self.row_scale[c..c + 3]
-                .iter()
-                .fold(0.0_f64, |a, b| a.max(*b));
-            self.row_scale[c..c + 3].iter_mut().for_each(|v| *v = s);
+            self.cone_rows[pi] = first_cone + 3 * pi..first_cone + 3 * pi + 3;
         }
-        for s in self.row_scale.iter_mut() {
-            if !(s.is_finite() && *s > 1e-12) {
-                *s = 1.0;
-            }
-        }
-        for (k, v) in self.a.nzval.iter_mut().enumerate() {
-            *v /= self.row_scale[self.a.rowval[k]];
-        }
-        for (b, s) in self.b.iter_mut().zip(&self.row_scale) {
-            *b /= s;
-        }
-        let n = self.n;
-        let curvature = self
-            .p_entries
-            .iter()
-            .zip(&self.p.nzval)
-            .filter(|((r, c), _)| r == c && *r < n)
-            .fold(0.0_f64, |m, (_, v)| m.max(*v));
-        self.kappa = if curvature.is_finite() && curvature > 0.0 {
-            1.0 / curvature
-        } else {
-            1.0
-        };
-        self.p.nzval.iter_mut().for_each(|v| *v *= self.kappa);
-        self.q.iter_mut().for_each(|v| *v *= self.kappa);
+        self.kappa = super::qp::equilibrate(
+            &mut self.a,
+            &mut self.b,
+            &mut self.row_scale,
+            &mut self.p,
+            &self.p_entries,
+            &mut self.q,
+            self.n,
+            &self.cone_rows,
+        );
     }
 }

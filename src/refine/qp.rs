@@ -16,8 +16,8 @@
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
-    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT,
-    SolverStatus,
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolution, DefaultSolver, IPSolver,
+    NonnegativeConeT, SolverStatus, SupportedConeT,
 };
 use nalgebra::{DMatrix, DVector, Matrix3xX};
 
@@ -381,50 +381,23 @@ impl LocalQp {
         }
         self.equilibrate(n);
         let cones = [NonnegativeConeT(BAL + 2 * n + 2 * m)];
-        let clarabel = crate::probe::Dependency::enter();
-        let updated = match self.solver.as_mut() {
-            Some(s) => {
-                s.update_P(&self.p.nzval).is_ok()
-                    && s.update_q(&self.q).is_ok()
-                    && s.update_A(&self.a.nzval).is_ok()
-                    && s.update_b(&self.b).is_ok()
+        let sol = match run_clarabel(
+            &mut self.solver,
+            &self.p,
+            &self.q,
+            &self.a,
+            &self.b,
+            &cones,
+            &self.settings,
+        ) {
+            Ok(sol) => sol,
+            Err((status, iterations)) => {
+                fail(&mut self.sol, status);
+                self.sol.iterations = iterations;
+                return &self.sol;
             }
-            None => false,
         };
-        if !updated {
-            match DefaultSolver::new(
-                &self.p,
-                &self.q,
-                &self.a,
-                &self.b,
-                &cones,
-                self.settings.clone(),
-            ) {
-                Ok(s) => self.solver = Some(s),
-                Err(_) => {
-                    fail(&mut self.sol, QpStatus::SetupFailed);
-                    return &self.sol;
-                }
-            }
-        }
-        let solver = self.solver.as_mut().expect("built above");
-        solver.solve();
-        drop(clarabel);
-        let sol = &solver.solution;
         let status = QpStatus::of(sol.status);
-        if !status.is_usable() || sol.x.iter().any(|v| !v.is_finite()) {
-            let iterations = sol.iterations;
-            fail(
-                &mut self.sol,
-                if status.is_usable() {
-                    QpStatus::NumericalError
-                } else {
-                    status
-                },
-            );
-            self.sol.iterations = iterations;
-            return &self.sol;
-        }
         self.sol.status = status;
         self.sol.dq.copy_from_slice(&sol.x[..n]);
         self.sol.slack.copy_from_slice(&sol.x[n..]);
@@ -435,40 +408,118 @@ impl LocalQp {
         &self.sol
     }
 
-    /// Scales the assembled problem in place: every constraint row divided by its largest
-    /// coefficient, the objective by its largest joint curvature. Clarabel's termination
-    /// tests are absolute below unit norms, so unscaled data (curvatures ~10³, gradients of
-    /// h ~10²) made it take 15 iterations where 9 suffice for the same accuracy, and
-    /// occasionally stall; its own equilibration costs more than it saves at this size.
+    /// Scales the assembled problem in place: see [`equilibrate`].
     fn equilibrate(&mut self, n: usize) {
-        self.row_scale.fill(0.0);
-        for (k, v) in self.a.nzval.iter().enumerate() {
-            let r = self.a.rowval[k];
-            self.row_scale[r] = self.row_scale[r].max(v.abs());
-        }
-        for s in self.row_scale.iter_mut() {
-            if !(s.is_finite() && *s > 1e-12) {
-                *s = 1.0;
-            }
-        }
-        for (k, v) in self.a.nzval.iter_mut().enumerate() {
-            *v /= self.row_scale[self.a.rowval[k]];
-        }
-        for (b, s) in self.b.iter_mut().zip(&self.row_scale) {
-            *b /= s;
-        }
-        let curvature = self
-            .p_entries
-            .iter()
-            .zip(&self.p.nzval)
-            .filter(|((r, c), _)| r == c && *r < n)
-            .fold(0.0_f64, |m, (_, v)| m.max(*v));
-        self.kappa = if curvature.is_finite() && curvature > 0.0 {
-            1.0 / curvature
-        } else {
-            1.0
-        };
-        self.p.nzval.iter_mut().for_each(|v| *v *= self.kappa);
-        self.q.iter_mut().for_each(|v| *v *= self.kappa);
+        self.kappa = equilibrate(
+            &mut self.a,
+            &mut self.b,
+            &mut self.row_scale,
+            &mut self.p,
+            &self.p_entries,
+            &mut self.q,
+            n,
+            &[],
+        );
     }
+}
+
+/// Updates the solver in place (or builds it when there is none, or an update is refused)
+/// and solves: the solution when its status is usable and every entry finite, else the
+/// status to report and the iterations spent (`SetupFailed` when Clarabel refused the
+/// problem; `NumericalError` for a usable status with a non-finite solution). The solve is
+/// marked as Clarabel's for the allocation probe. (`Vec`s, not slices: Clarabel's
+/// `update_q` and `update_b` take sized data.)
+#[allow(clippy::ptr_arg)]
+pub(super) fn run_clarabel<'s>(
+    solver: &'s mut Option<DefaultSolver<f64>>,
+    p: &CscMatrix<f64>,
+    q: &Vec<f64>,
+    a: &CscMatrix<f64>,
+    b: &Vec<f64>,
+    cones: &[SupportedConeT<f64>],
+    settings: &DefaultSettings<f64>,
+) -> Result<&'s DefaultSolution<f64>, (QpStatus, u32)> {
+    let clarabel = crate::probe::Dependency::enter();
+    let updated = match solver.as_mut() {
+        Some(s) => {
+            s.update_P(&p.nzval).is_ok()
+                && s.update_q(q).is_ok()
+                && s.update_A(&a.nzval).is_ok()
+                && s.update_b(b).is_ok()
+        }
+        None => false,
+    };
+    if !updated {
+        match DefaultSolver::new(p, q, a, b, cones, settings.clone()) {
+            Ok(s) => *solver = Some(s),
+            Err(_) => return Err((QpStatus::SetupFailed, 0)),
+        }
+    }
+    let s = solver.as_mut().expect("built above");
+    s.solve();
+    drop(clarabel);
+    let sol = &s.solution;
+    let status = QpStatus::of(sol.status);
+    if !status.is_usable() || sol.x.iter().any(|v| !v.is_finite()) {
+        let status = if status.is_usable() {
+            QpStatus::NumericalError
+        } else {
+            status
+        };
+        return Err((status, sol.iterations));
+    }
+    Ok(sol)
+}
+
+/// Scales an assembled problem in place and returns the objective's factor κ: every
+/// constraint row divided by its largest coefficient (the rows of each range in `groups`,
+/// a second-order cone, by the largest over the range, so the cone stays the same), the
+/// objective by its largest curvature over the first `n` variables. Clarabel's termination
+/// tests are absolute below unit norms, so unscaled data (curvatures ~10³, gradients of h
+/// ~10²) made it take 15 iterations where 9 suffice for the same accuracy, and
+/// occasionally stall; its own equilibration costs more than it saves at this size.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn equilibrate(
+    a: &mut CscMatrix<f64>,
+    b: &mut [f64],
+    row_scale: &mut [f64],
+    p: &mut CscMatrix<f64>,
+    p_entries: &[(usize, usize)],
+    q: &mut [f64],
+    n: usize,
+    groups: &[std::ops::Range<usize>],
+) -> f64 {
+    row_scale.fill(0.0);
+    for (k, v) in a.nzval.iter().enumerate() {
+        let r = a.rowval[k];
+        row_scale[r] = row_scale[r].max(v.abs());
+    }
+    for g in groups {
+        let s = row_scale[g.clone()].iter().fold(0.0_f64, |m, v| m.max(*v));
+        row_scale[g.clone()].iter_mut().for_each(|v| *v = s);
+    }
+    for s in row_scale.iter_mut() {
+        if !(s.is_finite() && *s > 1e-12) {
+            *s = 1.0;
+        }
+    }
+    for (k, v) in a.nzval.iter_mut().enumerate() {
+        *v /= row_scale[a.rowval[k]];
+    }
+    for (b, s) in b.iter_mut().zip(row_scale.iter()) {
+        *b /= s;
+    }
+    let curvature = p_entries
+        .iter()
+        .zip(&p.nzval)
+        .filter(|((r, c), _)| r == c && *r < n)
+        .fold(0.0_f64, |m, (_, v)| m.max(*v));
+    let kappa = if curvature.is_finite() && curvature > 0.0 {
+        1.0 / curvature
+    } else {
+        1.0
+    };
+    p.nzval.iter_mut().for_each(|v| *v *= kappa);
+    q.iter_mut().for_each(|v| *v *= kappa);
+    kappa
 }
