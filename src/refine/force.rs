@@ -62,6 +62,14 @@ pub struct ForceConfig {
     /// Weight of the normal-force changes, per N² (default 1: squeeze no more than the
     /// cones need).
     pub w_force: f64,
+    /// Weight of the tangential-force changes (load moved between pads), per N² (default
+    /// 1). Free (0), the QP met the cones by moving tangential load between pads, which the
+    /// model predicts least surely: on `slip.toml` with the magnetic skin the middle and
+    /// ring pads traded load at ~12 Hz for 0.5 s. Tuned on the training seeds (100 trials of
+    /// payload, friction drop, push; successes / successful trials with the true margin up
+    /// in ≥ 95% of the settled ticks): 0 → 262 / 160, 1 → 262 / 203, 3 → 258 / 218,
+    /// 10 → 254 / 228.
+    pub w_shift: f64,
     /// Weight of the commanded tangential fingertip motion, per m² (default 1e4).
     pub w_slide: f64,
     /// Meet a rising tangential load where it will be when the command arrives: `|f_t|`
@@ -105,6 +113,7 @@ impl Default for ForceConfig {
             slide: 1e-3,
             trust_region: 0.02,
             w_force: 1.0,
+            w_shift: 1.0,
             w_slide: 1e4,
             anticipate: false,
             w_move: 1e7,
@@ -134,6 +143,7 @@ impl ForceConfig {
         pos(self.trust_region, "trust_region")?;
         nonneg(self.w_force, "w_force")?;
         nonneg(self.w_slide, "w_slide")?;
+        nonneg(self.w_shift, "w_shift")?;
         nonneg(self.w_move, "w_move")?;
         pos(self.lambda, "force_lambda")?;
         pos(self.slack_weights.0, "slack_weights")?;
@@ -553,6 +563,7 @@ impl ForceQpController {
         // variables), so H keeps the chains' block pattern.
         self.data.x.copy_from(&self.grasp.x);
         self.data.w_force = fc.w_force;
+        self.data.w_shift = fc.w_shift;
         self.data.w_move = (fc.w_move, MOVE_LENGTH);
         for p in 0..self.data.pads.len() {
             let e = &input.contacts[p];

@@ -9,7 +9,8 @@
 //! 236 µs; see `benches/refine.rs`). Variables `x = [Δq (n); σ (P); Δf (3P); Δx (6)]`:
 //!
 //! ```text
-//! min ½ Δqᵀ H Δq + gᵀ Δq + Σ_p (½ ρ₂ σ_p² + ρ₁ σ_p + w_f Δf_p,n²) + w_x Δxᵀ W Δx
+//! min ½ Δqᵀ H Δq + gᵀ Δq + Σ_p (½ ρ₂ σ_p² + ρ₁ σ_p + w_f Δf_p,n² + w_t |Δf_p,t|²)
+//!     + w_x Δxᵀ W Δx
 //! s.t. Δf_p = B_p M_p Δq,  Δx = X Δq                the grasp model (equalities)
 //!      lb ≤ Δq ≤ ub                                 joint limits ∩ trust region ∩ anti-windup
 //!      −rate_down_p ≤ Δf_p,n ≤ min(cap_p, rate_up_p)     rate limit and cap
@@ -94,6 +95,8 @@ pub struct ForceQpData {
     pub x: nalgebra::Matrix6xX<f64>,
     /// Weight of the normal-force changes `w_f`, per N².
     pub w_force: f64,
+    /// Weight of the tangential-force changes `w_t` (load moved between pads), per N².
+    pub w_shift: f64,
     /// Weight of the object's motion `w_x`, per m², and the length `L` that turns its
     /// rotation into motion, m.
     pub w_move: (f64, f64),
@@ -115,6 +118,7 @@ impl ForceQpData {
             j: DMatrix::zeros(3 * pads, n),
             x: nalgebra::Matrix6xX::zeros(n),
             w_force: 0.0,
+            w_shift: 0.0,
             w_move: (0.0, 0.03),
             pads: vec![PadRows::default(); pads],
             slack: (1e3, 1e2),
@@ -405,9 +409,11 @@ impl ForceQp {
             && d.x.iter().all(|v| v.is_finite())
             && d.lower.iter().all(|v| v.is_finite())
             && d.upper.iter().all(|v| v.is_finite())
-            && [d.slack.0, d.slack.1, d.w_force, d.w_move.0, d.w_move.1]
-                .iter()
-                .all(|v| v.is_finite());
+            && [
+                d.slack.0, d.slack.1, d.w_force, d.w_shift, d.w_move.0, d.w_move.1,
+            ]
+            .iter()
+            .all(|v| v.is_finite());
         if !finite || d.h.nrows() != n || d.pads.len() != pads || d.m.nrows() != 3 * pads {
             fail(&mut self.sol, QpStatus::NonFiniteInput);
             return &self.sol;
@@ -438,11 +444,11 @@ impl ForceQp {
             } else if c < nf {
                 d.slack.0
             } else if c < nx {
-                // Only the normal component of Δf is weighted.
+                // The normal component by w_f, the tangential ones by w_t.
                 if (c - nf) % 3 == 0 {
                     2.0 * d.w_force
                 } else {
-                    0.0
+                    2.0 * d.w_shift
                 }
             } else if c - nx < 3 {
                 2.0 * wx

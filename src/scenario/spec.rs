@@ -346,6 +346,8 @@ pub struct ControllerSpec {
     pub anticipate: Option<bool>,
     /// `qp`: weight of the normal-force changes, per N² (default 1).
     pub w_force: Option<f64>,
+    /// `qp`: weight of the tangential-force changes, per N² (default 1).
+    pub w_shift: Option<f64>,
     /// `qp`: weight of the commanded tangential fingertip motion, per m² (default 1e4).
     pub w_slide: Option<f64>,
     /// `qp`: largest commanded tangential fingertip motion per tangent axis per tick, m
@@ -387,6 +389,7 @@ impl Default for ControllerSpec {
             w_move: None,
             anticipate: None,
             w_force: None,
+            w_shift: None,
             w_slide: None,
             slide: None,
             force_lambda: None,
@@ -467,6 +470,9 @@ impl ControllerSpec {
         }
         if let Some(v) = self.w_force {
             c.force.w_force = v;
+        }
+        if let Some(v) = self.w_shift {
+            c.force.w_shift = v;
         }
         if let Some(v) = self.w_slide {
             c.force.w_slide = v;
