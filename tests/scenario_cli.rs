@@ -337,3 +337,44 @@ fn a_sensor_preset_loads_its_figures_and_given_fields_override_them() {
     let e = bad(&p);
     assert!(e.contains("biotac") && e.contains("magnetic_3axis"), "{e}");
 }
+
+/// Regression, the misspelt-pad defect: a `sensor_fault` naming a pad the hand does not
+/// have applied the fault to every pad (the name resolved to "none", which meant all). It
+/// is now bad input: exit 2, one line naming the key and the hand's pads, for `validate`
+/// and for `scenario` before anything runs.
+#[test]
+fn a_sensor_fault_on_a_pad_the_hand_does_not_have_is_bad_input() {
+    let p = variant(|t| {
+        t.replace(
+            "[expect]",
+            "[[perturbations]]\ntype = \"sensor_fault\"\ntime = 0.3\npad = \"thumbb\"\nnoise_std = 3000.0\n\n[expect]",
+        )
+    });
+    let line = bad(&p);
+    assert!(
+        line.contains("perturbations[1].pad")
+            && line.contains("'thumbb'")
+            && line.contains("index, middle, ring, thumb"),
+        "{line}"
+    );
+    let (code, out, err) = tg(&[
+        "scenario",
+        p.to_str().unwrap(),
+        "--out",
+        tmp().to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2, "{out}{err}");
+    assert!(
+        !out.contains("PASS") && !out.contains("FAIL"),
+        "nothing ran: {out}"
+    );
+    // The pad spelt right runs.
+    let good = variant(|t| {
+        t.replace(
+            "[expect]",
+            "[[perturbations]]\ntype = \"sensor_fault\"\ntime = 0.3\npad = \"thumb\"\nnoise_std = 3000.0\n\n[expect]",
+        )
+    });
+    let (code, _, err) = tg(&["validate", good.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+}

@@ -1525,6 +1525,19 @@ impl Scenario {
 
     /// The trial settings (`hand` resolves pad names); errors when a mesh cannot be read.
     pub fn trial(&self, hand: &HandModel) -> Result<TrialConfig, String> {
+        // A sensor fault names its pad: a name the hand does not have is an error (it used
+        // to resolve to "every pad").
+        for (i, p) in self.perturbations.iter().enumerate() {
+            if let PerturbationSpec::SensorFault { pad: Some(n), .. } = p
+                && !hand.pads.iter().any(|q| &q.name == n)
+            {
+                let names: Vec<&str> = hand.pads.iter().map(|q| q.name.as_str()).collect();
+                return Err(format!(
+                    "perturbations[{i}].pad: no pad '{n}' on this hand (expected one of: {})",
+                    names.join(", ")
+                ));
+            }
+        }
         let extra_objects = self
             .extra_objects
             .iter()
