@@ -228,8 +228,9 @@ pub struct ForceQpController {
     /// Per pad: the force change of the tick's solution (scaled model), N.
     df: Vec<Vector3<f64>>,
     slip_before: bool,
-    /// Stall window: slack sum at its start and its ticks; the friction use at the stall.
-    window: Option<(f64, u32)>,
+    /// Ticks in a row whose solutions squeezed nothing (the stall count); the friction use
+    /// at the last stall.
+    quiet_ticks: u32,
     stall_use: Option<f64>,
     /// The worst friction use of the tick (conservative).
     worst_use: f64,
@@ -279,7 +280,7 @@ impl ForceQpController {
             dq: nalgebra::DVector::zeros(n),
             df: vec![Vector3::zeros(); pads],
             slip_before: false,
-            window: None,
+            quiet_ticks: 0,
             stall_use: None,
             worst_use: 0.0,
             windup,
@@ -291,11 +292,6 @@ impl ForceQpController {
     /// The decision state.
     pub fn decision(&self) -> &ForceDecision {
         &self.decision
-    }
-
-    /// The grasp model of the last tick.
-    pub fn grasp(&self) -> &GraspModel {
-        &self.grasp
     }
 
     /// The QP data of the last solve.
@@ -311,11 +307,6 @@ impl ForceQpController {
     /// The joints that move each pad (the QP's pattern).
     pub fn chains(&self) -> &[Vec<usize>] {
         &self.robot.chains
-    }
-
-    /// The learnt scale of each pad's predicted force changes.
-    pub fn force_scales(&self) -> Vec<f64> {
-        self.learners.iter().map(|l| l.scale).collect()
     }
 
     /// Solves so far, by status.
@@ -430,7 +421,7 @@ impl ForceQpController {
                 d.refining = true;
                 d.armed += 1;
                 self.stall_use = None;
-                self.window = None;
+                self.quiet_ticks = 0;
             }
         }
         if d.refining {
@@ -527,7 +518,7 @@ impl Controller for ForceQpController {
         self.ft_rate.iter_mut().for_each(|r| *r = 0.0);
         self.lost.iter_mut().for_each(|l| *l = false);
         self.slip_before = false;
-        self.window = None;
+        self.quiet_ticks = 0;
         self.stall_use = None;
     }
 }
@@ -649,20 +640,19 @@ impl ForceQpController {
         {
             d.refining = false;
             d.converged += 1;
-            self.window = None;
+            self.quiet_ticks = 0;
             return false;
         }
         if self.cfg.stall_ticks == 0 || !quiet {
-            self.window = None;
+            self.quiet_ticks = 0;
             return true;
         }
-        let (_, ticks) = self.window.get_or_insert((slack, 0));
-        *ticks += 1;
-        if *ticks >= self.cfg.stall_ticks {
+        self.quiet_ticks += 1;
+        if self.quiet_ticks >= self.cfg.stall_ticks {
             d.refining = false;
             d.stalled += 1;
             self.stall_use = Some(self.worst_use);
-            self.window = None;
+            self.quiet_ticks = 0;
             return false;
         }
         true

@@ -348,33 +348,6 @@ impl ForceQp {
         3 * pads + 6
     }
 
-    /// Number of variables: Δq, σ, Δf, Δx.
-    pub fn num_variables(&self) -> usize {
-        self.n + 4 * self.pads + 6
-    }
-
-    /// The current constraints densely and unscaled, rows in order: the 3P + 6 equalities
-    /// (`A x = b`), the nonnegative rows (`A x ≤ b`), then 3 rows per pad's cone
-    /// (`b − A x` in the cone) (for checks).
-    pub fn dense_constraints(&self) -> (DMatrix<f64>, DVector<f64>) {
-        let rows = self.b.len();
-        let nv = self.num_variables();
-        let mut a = DMatrix::zeros(rows, nv);
-        for col in 0..nv {
-            for k in self.a.colptr[col]..self.a.colptr[col + 1] {
-                let r = self.a.rowval[k];
-                a[(r, col)] = self.a.nzval[k] * self.row_scale[r];
-            }
-        }
-        let b = self.b.iter().zip(&self.row_scale).map(|(b, s)| b * s);
-        (a, DVector::from_iterator(rows, b))
-    }
-
-    /// The last solution's cone slack of pad `p`, N.
-    pub fn solution_slack(&self, p: usize) -> f64 {
-        self.sol.slack[p]
-    }
-
     /// Number of equality rows (3P + 6; the nonnegative rows follow, then the cones).
     pub fn equality_rows(&self) -> usize {
         Self::zero_rows(self.pads)

@@ -97,11 +97,6 @@ impl GraspModel {
         }
     }
 
-    /// Number of active pads.
-    pub fn count(&self) -> usize {
-        self.active.iter().filter(|a| **a).count()
-    }
-
     /// The force on the object at pad `p`, N.
     pub fn force(&self, p: usize) -> Vector3<f64> {
         self.f.fixed_rows::<3>(3 * p).into_owned()
