@@ -122,3 +122,28 @@ fn hold_and_compare_print_the_recorded_figures() {
     compare(Path::new("compare.txt"), &table, &mut failures);
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
+
+#[test]
+fn a_monte_carlo_study_writes_the_recorded_records_summary_and_curves() {
+    let out = tmp_dir("recorded-mc");
+    let (code, stdout, stderr) = tg(&[
+        "montecarlo",
+        "tests/fixtures/montecarlo/tiny.toml",
+        "--jobs",
+        "2",
+        "--plain",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{stdout}{stderr}");
+    let mut failures = Vec::new();
+    for f in ["study.json", "trials.jsonl", "summary.json", "curves.csv"] {
+        let actual = std::fs::read_to_string(out.join(f)).unwrap();
+        compare(
+            &Path::new("montecarlo_tiny").join(f),
+            &actual,
+            &mut failures,
+        );
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
