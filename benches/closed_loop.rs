@@ -9,7 +9,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 use tactile_grasp::grasp::GraspSetup;
 use tactile_grasp::model::HandModel;
-use tactile_grasp::refine::{ControllerConfig, by_name};
+use tactile_grasp::refine::{ControllerConfig, ControllerKind};
 use tactile_grasp::runner::{Perturbation, Trial, TrialConfig};
 
 fn closed_loop(c: &mut Criterion) {
@@ -41,7 +41,7 @@ fn closed_loop(c: &mut Criterion) {
                 let mut total = std::time::Duration::ZERO;
                 for _ in 0..iters {
                     let mut ctl =
-                        by_name("qp", &hand, &pitches, &ControllerConfig::default()).unwrap();
+                        ControllerKind::Qp.build(&hand, &pitches, &ControllerConfig::default());
                     let mut trial = Trial::start(&hand, &setup, &cfg, ctl.as_mut()).unwrap();
                     let t = std::time::Instant::now();
                     for _ in 0..2000 {

@@ -83,7 +83,7 @@ fn qp_tick(c: &mut Criterion) {
     });
     // The QPs the default scenario really solves (recorded from one run), replayed on one
     // solver as the controller uses it: one iteration is all of them.
-    let (qps, chains) =
+    let tactile_grasp::bench::RecordedQps { qps, chains } =
         tactile_grasp::bench::scenario_qps(std::path::Path::new("scenarios/slip.toml")).unwrap();
     let mut solver = tactile_grasp::refine::LocalQp::new(n, chains.clone());
     println!("qp_solve/default_scenario: {} QPs per iteration", qps.len());

@@ -8,10 +8,11 @@
 use crate::estimate::{EstimatorConfig, Perception};
 use crate::grasp::GraspSetup;
 use crate::model::HandModel;
-use crate::refine::{ControllerConfig, by_name};
+use crate::refine::{ControllerConfig, ControllerKind};
 use crate::runner::{Perturbation, Trial, TrialConfig};
 use crate::sim::{GroundTruth, ObjectShape, World, WorldConfig};
 use crate::tactile::{SensorModel, TactileSystem};
+use crate::validate::FieldError;
 use nalgebra::Point3;
 use std::hint::black_box;
 use std::path::Path;
@@ -119,11 +120,10 @@ pub fn subdivided_cube(side: f64, n: usize) -> ObjectShape {
 }
 
 /// The held-object world of a setup (closed on the table, table removed, settled).
-pub fn held(hand: &HandModel, setup: &GraspSetup) -> Result<World, String> {
+pub fn held(hand: &HandModel, setup: &GraspSetup) -> Result<World, crate::sim::SimError> {
     setup
         .held_world(&WorldConfig::default(), hand, 0.3)
         .map(|(w, _)| w)
-        .map_err(|e| e.to_string())
 }
 
 /// Median physics step of a held world, µs.
@@ -158,7 +158,7 @@ pub fn sensing_us(world: &World, hand: &HandModel, sensor: &SensorModel, samples
 pub fn closed_loop_step_us(
     hand: &HandModel,
     setup: &GraspSetup,
-    controller: &str,
+    controller: ControllerKind,
     sensor: &SensorModel,
     samples: usize,
 ) -> f64 {
@@ -172,7 +172,7 @@ pub fn closed_loop_step_us(
         ..Default::default()
     };
     let pitches = crate::tactile::pad_pitches(hand);
-    let mut c = by_name(controller, hand, &pitches, &ControllerConfig::default()).expect("name");
+    let mut c = controller.build(hand, &pitches, &ControllerConfig::default());
     let mut trial = Trial::start(hand, setup, &cfg, c.as_mut()).expect("trial starts");
     for _ in 0..200 {
         let _ = trial.step();
@@ -185,11 +185,39 @@ pub fn closed_loop_step_us(
     })
 }
 
-/// Runs the default scenario `runs` times: (median wall s of the whole run, simulated s of
-/// the whole run, simulated s of the main phase, medians of the main phase's wall, physics,
-/// sensing and control s).
-pub fn default_scenario(path: &Path, runs: usize) -> Result<(f64, f64, f64, [f64; 4]), String> {
-    let sc = crate::scenario::load(path).map_err(|e| e.to_string())?;
+/// The default scenario timed end to end ([`default_scenario`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ScenarioTiming {
+    /// Median wall time of the whole run (closing phase and main phase), s.
+    pub wall: f64,
+    /// Simulated time of the whole run, s.
+    pub simulated: f64,
+    /// Simulated time of the main phase, s.
+    pub main_phase: f64,
+    /// Medians of the main phase's wall, physics, sensing and control time, s.
+    pub parts: [f64; 4],
+}
+
+/// Why the default scenario could not be timed.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    /// The scenario does not load.
+    #[error(transparent)]
+    Scenario(#[from] crate::scenario::ScenarioError),
+    /// A run failed.
+    #[error(transparent)]
+    Run(#[from] crate::scenario::RunError),
+    /// The scenario does not compile to a trial.
+    #[error("{0}")]
+    Setup(FieldError),
+    /// The simulator refused the run.
+    #[error(transparent)]
+    Sim(crate::sim::SimError),
+}
+
+/// Runs the default scenario `runs` times.
+pub fn default_scenario(path: &Path, runs: usize) -> Result<ScenarioTiming, BenchError> {
+    let sc = crate::scenario::load(path)?;
     let g = &sc.spec.grasp;
     let sim = g.close_time + g.squeeze_time + g.settle_time + sc.spec.duration;
     let mut wall = Vec::new();
@@ -208,7 +236,12 @@ pub fn default_scenario(path: &Path, runs: usize) -> Result<(f64, f64, f64, [f64
         }
     }
     let m = parts.each_mut().map(|v| median(v));
-    Ok((median(&mut wall), sim, sc.spec.duration, m))
+    Ok(ScenarioTiming {
+        wall: median(&mut wall),
+        simulated: sim,
+        main_phase: sc.spec.duration,
+        parts: m,
+    })
 }
 
 /// The QP benchmarks' input: the held cube's estimates after 20 more steps, with every
@@ -319,8 +352,8 @@ struct QpRecorder {
 }
 
 impl crate::refine::Controller for QpRecorder {
-    fn name(&self) -> &'static str {
-        "qp"
+    fn kind(&self) -> ControllerKind {
+        ControllerKind::QpLesson
     }
     fn rate_divisor(&self) -> usize {
         self.inner.rate_divisor()
@@ -349,21 +382,33 @@ impl crate::refine::Controller for QpRecorder {
     }
 }
 
-/// Every QP the `qp` controller solves in one run of the scenario at `path` (its own hand,
-/// setup and controller settings), with the joint chains of its hand.
-pub fn scenario_qps(path: &Path) -> Result<(Vec<crate::refine::QpData>, Vec<Vec<usize>>), String> {
-    let sc = crate::scenario::load(path).map_err(|e| e.to_string())?;
+/// The QPs of one run ([`scenario_qps`]).
+#[derive(Clone, Debug)]
+pub struct RecordedQps {
+    /// Every QP, in the order solved.
+    pub qps: Vec<crate::refine::QpData>,
+    /// The joint chains of the hand (the solver's structure).
+    pub chains: Vec<Vec<usize>>,
+}
+
+/// Every QP the lesson's QP controller (`qp-lesson`) solves in one run of the scenario at
+/// `path` (its own hand, setup and controller settings), with the joint chains of its hand.
+pub fn scenario_qps(path: &Path) -> Result<RecordedQps, BenchError> {
+    let sc = crate::scenario::load(path)?;
     let hand = &sc.hand;
-    let setup = sc.spec.setup(hand).map_err(|e| e.to_string())?;
-    let trial = sc.spec.trial(hand).map_err(|e| e.to_string())?;
+    let setup = sc.spec.setup(hand).map_err(BenchError::Setup)?;
+    let trial = sc.spec.trial(hand).map_err(BenchError::Setup)?;
     let pitches = crate::tactile::pad_pitches(hand);
     let mut rec = QpRecorder {
         inner: crate::refine::QpController::new(hand, &pitches, &sc.spec.controller.config()),
         data: Vec::new(),
     };
-    crate::runner::run_trial(hand, &setup, &trial, &mut rec).map_err(|e| e.to_string())?;
+    crate::runner::run_trial(hand, &setup, &trial, &mut rec).map_err(BenchError::Sim)?;
     let chains = rec.inner.qp().chains().to_vec();
-    Ok((rec.data, chains))
+    Ok(RecordedQps {
+        qps: rec.data,
+        chains,
+    })
 }
 
 /// Replays recorded QPs on one solver (as the controller uses it: one solver, updated in

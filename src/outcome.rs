@@ -61,9 +61,11 @@ impl Default for OutcomeConfig {
 impl OutcomeConfig {
     /// Checks every field, naming the first bad one.
     pub fn validate(&self) -> Result<(), crate::sim::SimError> {
-        let bad = |field: &'static str, v: f64| crate::sim::SimError::Config {
-            field,
-            msg: format!("expected a finite value > 0, got {v}"),
+        let bad = |field: &'static str, v: f64| {
+            crate::sim::SimError::Config(crate::validate::FieldError::new(
+                field,
+                format!("expected a finite value > 0, got {v}"),
+            ))
         };
         for (field, v) in [
             ("held_within", self.held_within),
@@ -78,10 +80,9 @@ impl OutcomeConfig {
             }
         }
         if self.min_pads == 0 {
-            return Err(crate::sim::SimError::Config {
-                field: "min_pads",
-                msg: "expected at least 1".into(),
-            });
+            return Err(crate::sim::SimError::Config(
+                crate::validate::FieldError::new("min_pads", "expected at least 1"),
+            ));
         }
         Ok(())
     }

@@ -16,19 +16,35 @@ const PADS: [RGBColor; 6] = [
     RGBColor(227, 119, 194),
 ];
 
-fn png(svg: &str, path: &Path) -> Result<(), String> {
+/// Why a plot could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    /// Drawing or rendering the figure failed.
+    #[error("cannot draw the plot: {0}")]
+    Draw(String),
+    /// The PNG could not be written.
+    #[error("cannot write the plot: {0}")]
+    Io(#[from] std::io::Error),
+}
+
+fn draw(e: impl std::fmt::Display) -> PlotError {
+    PlotError::Draw(e.to_string())
+}
+
+fn png(svg: &str, path: &Path) -> Result<(), PlotError> {
     use resvg::{tiny_skia, usvg};
     let mut opt = usvg::Options::default();
     opt.fontdb_mut().load_font_data(FONT.to_vec());
     opt.fontdb_mut().set_sans_serif_family("DejaVu Sans");
     opt.font_family = "DejaVu Sans".into();
-    let tree = usvg::Tree::from_str(svg, &opt).map_err(|e| e.to_string())?;
+    let tree = usvg::Tree::from_str(svg, &opt).map_err(draw)?;
     let size = tree.size().to_int_size();
-    let mut pixmap = tiny_skia::Pixmap::new(size.width(), size.height()).ok_or("empty plot")?;
+    let mut pixmap =
+        tiny_skia::Pixmap::new(size.width(), size.height()).ok_or_else(|| draw("empty plot"))?;
     pixmap.fill(tiny_skia::Color::WHITE);
     resvg::render(&tree, tiny_skia::Transform::default(), &mut pixmap.as_mut());
-    let bytes = pixmap.encode_png().map_err(|e| e.to_string())?;
-    std::fs::write(path, bytes).map_err(|e| e.to_string())
+    let bytes = pixmap.encode_png().map_err(draw)?;
+    Ok(std::fs::write(path, bytes)?)
 }
 
 /// A named line: label, colour, thin (a reference line), points.
@@ -41,11 +57,11 @@ fn series_plot(
     series: &[Series],
     marks: &[f64],
     path: &Path,
-) -> Result<(), String> {
+) -> Result<(), PlotError> {
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (900, 420)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        root.fill(&WHITE).map_err(draw)?;
         let (mut x0, mut x1, mut y0, mut y1) = (
             f64::INFINITY,
             f64::NEG_INFINITY,
@@ -72,21 +88,21 @@ fn series_plot(
             .x_label_area_size(40)
             .y_label_area_size(60)
             .build_cartesian_2d(x0..x1.max(x0 + 1e-3), (y0 - pad)..(y1 + pad))
-            .map_err(|e| e.to_string())?;
+            .map_err(draw)?;
         chart
             .configure_mesh()
             .x_desc("time (s)")
             .y_desc(y_label)
             .label_style(("sans-serif", 14))
             .draw()
-            .map_err(|e| e.to_string())?;
+            .map_err(draw)?;
         for &m in marks {
             chart
                 .draw_series(LineSeries::new(
                     vec![(m, y0 - pad), (m, y1 + pad)],
                     RED.stroke_width(1),
                 ))
-                .map_err(|e| e.to_string())?;
+                .map_err(draw)?;
         }
         for (name, color, thin, pts) in series {
             let style = if *thin {
@@ -100,7 +116,7 @@ fn series_plot(
                     pts.iter().copied().filter(|p| p.1.is_finite()),
                     style,
                 ))
-                .map_err(|e| e.to_string())?
+                .map_err(draw)?
                 .label(name.clone())
                 .legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
@@ -113,8 +129,8 @@ fn series_plot(
             .label_font(("sans-serif", 13))
             .position(SeriesLabelPosition::LowerRight)
             .draw()
-            .map_err(|e| e.to_string())?;
-        root.present().map_err(|e| e.to_string())?;
+            .map_err(draw)?;
+        root.present().map_err(draw)?;
     }
     png(&svg, path)
 }
@@ -125,7 +141,7 @@ pub fn write_plots(
     o: &TrialOutcome,
     pad_names: &[String],
     marks: &[f64],
-) -> Result<(), String> {
+) -> Result<(), PlotError> {
     let pads = pad_names.len();
     let mut margins = vec![(
         "min true margin (all pads)".to_string(),
@@ -200,7 +216,7 @@ fn taxel_maps(
     o: &TrialOutcome,
     pad_names: &[String],
     marks: &[f64],
-) -> Result<(), String> {
+) -> Result<(), PlotError> {
     let (pads, per) = o.taxel_shape;
     let ticks = o.ticks.len();
     if ticks == 0 || pads == 0 {
@@ -231,18 +247,18 @@ fn taxel_maps(
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        root.fill(&WHITE).map_err(draw)?;
         let title = format!(
             "Taxel pressure, {} (scale 0 – {:.0} kPa)",
             o.controller,
             vmax / 1000.0
         );
         root.draw(&Text::new(title, (10, 10), ("sans-serif", 18)))
-            .map_err(|e| e.to_string())?;
+            .map_err(draw)?;
         for (pi, name) in pad_names.iter().enumerate() {
             let x = 110 + cell as i32 * pi as i32;
             root.draw(&Text::new(name.clone(), (x + 10, 38), ("sans-serif", 15)))
-                .map_err(|e| e.to_string())?;
+                .map_err(draw)?;
         }
         for (mi, (label, k)) in moments.iter().enumerate() {
             let y = 60 + cell as i32 * mi as i32;
@@ -251,7 +267,7 @@ fn taxel_maps(
                 (8, y + cell as i32 / 2),
                 ("sans-serif", 14),
             ))
-            .map_err(|e| e.to_string())?;
+            .map_err(draw)?;
             for p in 0..pads {
                 let (rows, cols) = o.taxel_grids.get(p).copied().unwrap_or((1, per));
                 let x = 110 + cell as i32 * p as i32;
@@ -276,12 +292,12 @@ fn taxel_maps(
                             [(x0, y0), (x0 + side - 1, y0 + side - 1)],
                             c.filled(),
                         ))
-                        .map_err(|e| e.to_string())?;
+                        .map_err(draw)?;
                     }
                 }
             }
         }
-        root.present().map_err(|e| e.to_string())?;
+        root.present().map_err(draw)?;
     }
     png(&svg, &dir.join("taxels.png"))
 }
@@ -297,11 +313,11 @@ pub fn robustness_plot(
     x_range: (f64, f64),
     series: &[CurveSeries],
     path: &Path,
-) -> Result<(), String> {
+) -> Result<(), PlotError> {
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (900, 480)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        root.fill(&WHITE).map_err(draw)?;
         let xs = series.iter().flat_map(|s| s.1.iter().map(|p| p.0));
         let (mut x0, mut x1) = xs.fold(x_range, |(a, b), x| (a.min(x), b.max(x)));
         if !x0.is_finite() {
@@ -314,14 +330,14 @@ pub fn robustness_plot(
             .x_label_area_size(40)
             .y_label_area_size(60)
             .build_cartesian_2d((x0 - pad)..(x1 + pad), -0.02f64..1.02f64)
-            .map_err(|e| e.to_string())?;
+            .map_err(draw)?;
         chart
             .configure_mesh()
             .x_desc(x_label)
             .y_desc("success rate")
             .label_style(("sans-serif", 14))
             .draw()
-            .map_err(|e| e.to_string())?;
+            .map_err(draw)?;
         // Offset the controllers a little so their interval bars do not hide each other.
         let nser = series.len().max(1) as f64;
         let bin_w = if series.iter().map(|s| s.1.len()).max().unwrap_or(0) > 1 {
@@ -337,7 +353,7 @@ pub fn robustness_plot(
                     pts.iter().map(|p| (p.0 + off, p.1)),
                     c.stroke_width(2),
                 ))
-                .map_err(|e| e.to_string())?
+                .map_err(draw)?
                 .label(name.clone())
                 .legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
@@ -347,7 +363,7 @@ pub fn robustness_plot(
                     pts.iter()
                         .map(|p| ErrorBar::new_vertical(p.0 + off, p.2, p.1, p.3, c.filled(), 6)),
                 )
-                .map_err(|e| e.to_string())?;
+                .map_err(draw)?;
         }
         chart
             .configure_series_labels()
@@ -356,8 +372,8 @@ pub fn robustness_plot(
             .label_font(("sans-serif", 13))
             .position(SeriesLabelPosition::LowerLeft)
             .draw()
-            .map_err(|e| e.to_string())?;
-        root.present().map_err(|e| e.to_string())?;
+            .map_err(draw)?;
+        root.present().map_err(draw)?;
     }
     png(&svg, path)
 }

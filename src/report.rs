@@ -75,7 +75,7 @@ pub fn summary(
         .map(|(k, v)| (k.name().to_string(), json!(v)))
         .collect();
     let c = &o.slip_confusion;
-    json!({
+    let mut s = json!({
         "scenario": scenario_path.display().to_string(),
         "description": spec.description,
         "controller": o.controller,
@@ -123,7 +123,12 @@ pub fn summary(
             "rapier3d": "0.36", "parry3d": "0.31", "clarabel": "0.11",
         },
         "scenario_echo": spec,
-    })
+    });
+    if o.interrupted {
+        // Only when it applies: a complete run's summary is unchanged.
+        s["incomplete"] = json!(true);
+    }
+    s
 }
 
 /// The per-tick CSV.

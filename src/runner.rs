@@ -17,6 +17,7 @@ use crate::sim::{GroundTruth, SimError, StepStatus, World, WorldConfig};
 use crate::tactile::{SensorModel, TactileSystem};
 use nalgebra::{DVector, Vector3};
 use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 /// A change of the world at a time of the main phase (t = 0 when the plan is recorded).
@@ -223,9 +224,29 @@ pub struct TickRecord {
     pub control_us: f64,
 }
 
+/// What the `hold` command reports of a trial: the object's drop along gravity during the
+/// main phase and the hand's forces on it at the end.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct HoldFigures {
+    /// Largest drop of the object's centre below its height at t = 0, along gravity, m.
+    pub max_drop: f64,
+    /// The drop at the end, m.
+    pub final_drop: f64,
+    /// Largest joint-limit violation over the closing and main phases, rad.
+    pub max_limit_violation: f64,
+    /// Sum of the hand's normal forces on the object at the end, N.
+    pub hand_normal_force: f64,
+    /// Magnitude of the hand's total force on the object at the end, N.
+    pub hand_force: f64,
+}
+
 /// How a trial ended.
 #[derive(Clone, Debug)]
 pub struct TrialOutcome {
+    /// The object's drop and the hand's forces (what `hold` reports).
+    pub hold: HoldFigures,
+    /// The run was stopped before the end of its main phase (the outcome covers what ran).
+    pub interrupted: bool,
     /// The controller's name.
     pub controller: String,
     /// What happened to the object (see [`crate::outcome`]).
@@ -323,9 +344,33 @@ pub fn run_trial(
     cfg: &TrialConfig,
     controller: &mut dyn Controller,
 ) -> Result<TrialOutcome, SimError> {
+    run_trial_until(hand, setup, cfg, controller, &AtomicBool::new(false))
+}
+
+/// [`run_trial`], stopping early when `stop` is raised (checked before every physics
+/// step): the outcome then covers the main phase up to that step and is marked
+/// [`TrialOutcome::interrupted`].
+pub fn run_trial_until(
+    hand: &HandModel,
+    setup: &GraspSetup,
+    cfg: &TrialConfig,
+    controller: &mut dyn Controller,
+    stop: &AtomicBool,
+) -> Result<TrialOutcome, SimError> {
     let mut trial = Trial::start(hand, setup, cfg, controller)?;
-    while trial.step()? {}
-    Ok(trial.finish())
+    let mut interrupted = false;
+    loop {
+        if stop.load(Ordering::Relaxed) {
+            interrupted = !trial.is_over();
+            break;
+        }
+        if !trial.step()? {
+            break;
+        }
+    }
+    let mut outcome = trial.finish();
+    outcome.interrupted = interrupted;
+    Ok(outcome)
 }
 
 /// A trial in its main phase, advanced one physics step at a time.
@@ -382,6 +427,10 @@ pub struct Trial<'a> {
     sense_time: f64,
     steps: u64,
     started: Option<Instant>,
+    down: Vector3<f64>,
+    z0: f64,
+    max_drop: f64,
+    max_limit_violation: f64,
 }
 
 impl<'a> Trial<'a> {
@@ -393,15 +442,11 @@ impl<'a> Trial<'a> {
         cfg: &'a TrialConfig,
         controller: &'a mut dyn Controller,
     ) -> Result<Trial<'a>, SimError> {
-        let mut tactile =
-            TactileSystem::new(hand, &cfg.sensor, cfg.seed).map_err(|msg| SimError::Config {
-                field: "sensor",
-                msg,
-            })?;
-        cfg.estimator.validate().map_err(|msg| SimError::Config {
-            field: "estimator",
-            msg,
-        })?;
+        let mut tactile = TactileSystem::new(hand, &cfg.sensor, cfg.seed)
+            .map_err(|e| SimError::Config(e.under("sensor")))?;
+        cfg.estimator
+            .validate()
+            .map_err(|e| SimError::Config(e.under("estimator")))?;
         let mut perception = Perception::new(hand, &tactile.synth.pads, &cfg.estimator);
         let mut world_cfg = cfg.world.clone();
         world_cfg.ground.get_or_insert(Default::default());
@@ -414,6 +459,7 @@ impl<'a> Trial<'a> {
         let mut truth = GroundTruth::default();
         let mut q = vec![0.0; n];
         let mut diverged = false;
+        let mut max_limit_violation: f64 = 0.0;
 
         // Closing phase, open loop: ramp, squeeze on the table, tare, remove the table, settle.
         let dt = world.dt();
@@ -476,7 +522,9 @@ impl<'a> Trial<'a> {
                 perception.tare();
                 world.remove_ground();
             }
-            if world.step() == StepStatus::Diverged {
+            let status = world.step();
+            max_limit_violation = max_limit_violation.max(world.max_limit_violation());
+            if status == StepStatus::Diverged {
                 diverged = true;
                 break;
             }
@@ -492,6 +540,10 @@ impl<'a> Trial<'a> {
             None
         };
         let plan = model_plan.unwrap_or_else(|| GraspPlan::from_estimates(perception.estimates()));
+        let down = nalgebra::Vector3::from(world_cfg.gravity)
+            .try_normalize(1e-12)
+            .unwrap_or(-Vector3::z());
+        let z0 = world.object_com(obj).coords.dot(&down);
         let palm0 = world.palm_pose();
         let obj0 = palm0.inverse() * world.object_pose(obj);
         let pads0 = pad_origins(hand, &world);
@@ -577,6 +629,10 @@ impl<'a> Trial<'a> {
             sense_time: 0.0,
             steps: 0,
             started: None,
+            down,
+            z0,
+            max_drop: 0.0,
+            max_limit_violation,
         })
     }
 
@@ -680,6 +736,9 @@ impl<'a> Trial<'a> {
         let t1 = Instant::now();
         self.physics_time += (t1 - t0).as_secs_f64();
         self.steps += 1;
+        self.max_limit_violation = self.max_limit_violation.max(world.max_limit_violation());
+        let drop = world.object_com(obj).coords.dot(&self.down) - self.z0;
+        self.max_drop = self.max_drop.max(drop);
         if status == StepStatus::Diverged {
             self.diverged = true;
             return Ok(false);
@@ -858,7 +917,17 @@ impl<'a> Trial<'a> {
                 RECOVERY_MARGIN,
             )
         };
+        let final_drop = self.world.object_com(self.obj).coords.dot(&self.down) - self.z0;
+        let hold = HoldFigures {
+            max_drop: self.max_drop.max(final_drop),
+            final_drop,
+            max_limit_violation: self.max_limit_violation,
+            hand_normal_force: self.truth.links.iter().map(|l| l.normal_force).sum(),
+            hand_force: self.truth.hand_force_on(self.obj).norm(),
+        };
         TrialOutcome {
+            interrupted: false,
+            hold,
             settling,
             controller: self.controller.name().to_string(),
             outcome,

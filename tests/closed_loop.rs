@@ -7,7 +7,7 @@
 use tactile_grasp::grasp::GraspSetup;
 use tactile_grasp::model::HandModel;
 use tactile_grasp::outcome::GraspOutcome;
-use tactile_grasp::refine::{ControlStatus, ControllerConfig, by_name};
+use tactile_grasp::refine::{ControlStatus, ControllerConfig, ControllerKind};
 use tactile_grasp::runner::{Perturbation, TrialConfig, TrialOutcome, run_trial};
 use tactile_grasp::sim::WorldConfig;
 
@@ -40,7 +40,8 @@ fn trial_with(
         }],
         ..Default::default()
     };
-    let mut c = by_name(name, &hand, &pitches, ctl).unwrap();
+    let kind: ControllerKind = name.parse().unwrap();
+    let mut c = kind.build(&hand, &pitches, ctl);
     let o = run_trial(&hand, &setup, &cfg, c.as_mut()).unwrap();
     eprintln!(
         "{name}: held {} displacement {:.2} mm contact slip {:.2} mm margin recovered at {:?} statuses {:?}",
@@ -230,7 +231,7 @@ fn force_qp_leaves_a_plain_hold_alone_for_thirty_seconds() {
         sensor,
         ..Default::default()
     };
-    let mut c = by_name("qp", &hand, &pitches, &ControllerConfig::default()).unwrap();
+    let mut c = ControllerKind::Qp.build(&hand, &pitches, &ControllerConfig::default());
     let o = run_trial(&hand, &setup, &cfg, c.as_mut()).unwrap();
     assert!(o.held, "{:?}", o.outcome);
     assert!(

@@ -9,7 +9,7 @@
 
 use tactile_grasp::grasp::GraspSetup;
 use tactile_grasp::model::HandModel;
-use tactile_grasp::refine::{ControllerConfig, by_name};
+use tactile_grasp::refine::{ControllerConfig, ControllerKind};
 use tactile_grasp::runner::{Perturbation, TrialConfig, TrialOutcome, run_trial};
 
 /// The open-loop pinch of the cube under a vertical pull ramped in 0.05 N steps every
@@ -31,7 +31,7 @@ fn staircase(prior: f64, mu: f64) -> TrialOutcome {
         ..Default::default()
     };
     cfg.estimator.mu = prior;
-    let mut c = by_name("open-loop", &hand, &pitches, &ControllerConfig::default()).unwrap();
+    let mut c = ControllerKind::OpenLoop.build(&hand, &pitches, &ControllerConfig::default());
     run_trial(&hand, &setup, &cfg, c.as_mut()).unwrap()
 }
 

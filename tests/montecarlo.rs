@@ -345,7 +345,7 @@ fn bad_studies_get_one_located_line() {
         )
     });
     assert!(
-        e.contains("montecarlo.controllers.1") && e.contains("unknown controller"),
+        e.contains(":43:") && e.contains("unknown controller 'pq'"),
         "{e}"
     );
     let e = bad_study(|t| t.replace("bins = 3", "bins = 3\nbinz = 4"));
@@ -364,7 +364,7 @@ fn bad_flags_and_folders_get_one_line() {
         (vec!["--jobs", "0"], "--jobs"),
         (
             vec!["--controllers", "qp,nope"],
-            "unknown controller 'nope'",
+            "invalid value 'nope' for '--controllers",
         ),
     ] {
         let (code, _, err) = mc(&out, &args);

@@ -57,7 +57,7 @@ fn counted(f: impl FnOnce()) -> (u64, u64) {
 use tactile_grasp::estimate::{EstimatorConfig, Perception};
 use tactile_grasp::grasp::GraspSetup;
 use tactile_grasp::model::HandModel;
-use tactile_grasp::refine::{CONTROLLER_NAMES, ControllerConfig, by_name};
+use tactile_grasp::refine::{ControllerConfig, ControllerKind};
 use tactile_grasp::runner::{Perturbation, Trial, TrialConfig};
 use tactile_grasp::sim::{GroundTruth, WorldConfig};
 use tactile_grasp::tactile::{SensorModel, TactileSystem};
@@ -121,7 +121,7 @@ fn trial_steps_allocate_nothing_of_ours_after_warm_up() {
     let hand = HandModel::load("assets/hands/four_finger/hand.toml").unwrap();
     let setup = GraspSetup::four_finger_cube(&hand).unwrap();
     let pitches = tactile_grasp::tactile::pad_pitches(&hand);
-    for name in CONTROLLER_NAMES {
+    for name in ControllerKind::ALL {
         // The force-level qp catches a 0.2 kg step in two ticks: give it a heavier one, so
         // that it refines for long inside the counted window.
         let cfg = TrialConfig {
@@ -129,11 +129,11 @@ fn trial_steps_allocate_nothing_of_ours_after_warm_up() {
             duration: 2.0,
             perturbations: vec![Perturbation::Payload {
                 time: 0.5,
-                mass: if name == "qp" { 0.4 } else { 0.2 },
+                mass: if name == ControllerKind::Qp { 0.4 } else { 0.2 },
             }],
             ..Default::default()
         };
-        let mut c = by_name(name, &hand, &pitches, &ControllerConfig::default()).unwrap();
+        let mut c = name.build(&hand, &pitches, &ControllerConfig::default());
         let mut trial = Trial::start(&hand, &setup, &cfg, c.as_mut()).unwrap();
         for _ in 0..300 {
             trial.step().unwrap();
@@ -154,7 +154,7 @@ fn trial_steps_allocate_nothing_of_ours_after_warm_up() {
         // The refining controllers really refined inside the counted window (the payload
         // comes at 0.5 s, after the warm-up; before it they hold).
         use tactile_grasp::refine::ControlStatus;
-        if name != "open-loop" {
+        if name != ControllerKind::OpenLoop {
             let refined: u64 = o
                 .statuses
                 .iter()

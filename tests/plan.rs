@@ -44,7 +44,7 @@ fn the_model_plan_lies_on_the_nominal_object_and_ignores_the_real_one() {
 
 #[test]
 fn with_a_pose_error_the_execution_differs_from_the_model_plan() {
-    use tactile_grasp::refine::{ControllerConfig, by_name};
+    use tactile_grasp::refine::{ControllerConfig, ControllerKind};
     use tactile_grasp::runner::{TrialConfig, run_trial};
     let (hand, off) = setup_with_error(0.006, 0.15);
     let pitches = tactile_grasp::tactile::pad_pitches(&hand);
@@ -52,7 +52,7 @@ fn with_a_pose_error_the_execution_differs_from_the_model_plan() {
         duration: 0.3,
         ..Default::default()
     };
-    let mut c = by_name("open-loop", &hand, &pitches, &ControllerConfig::default()).unwrap();
+    let mut c = ControllerKind::OpenLoop.build(&hand, &pitches, &ControllerConfig::default());
     let o = run_trial(&hand, &off, &cfg, c.as_mut()).unwrap();
     // The cube sits 6 mm off along y and turned 0.15 rad (pose_error.toml's error): the
     // contacts end up farther from the plan than in the exact grasp (whose own plan error

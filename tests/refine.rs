@@ -286,8 +286,8 @@ fn non_finite_inputs_and_singular_jacobians_give_a_counted_fallback_and_a_finite
     let cfg = ControllerConfig::default();
     let (est, plan, q) = contacts(&hand);
     let mut delta = vec![f64::NAN; q.len()];
-    for name in CONTROLLER_NAMES {
-        let mut c = by_name(name, &hand, &pitches, &cfg).unwrap();
+    for name in ControllerKind::ALL {
+        let mut c = name.build(&hand, &pitches, &cfg);
         // NaN in the joint angles.
         let mut bad_q = q.clone();
         bad_q[3] = f64::NAN;
@@ -303,7 +303,7 @@ fn non_finite_inputs_and_singular_jacobians_give_a_counted_fallback_and_a_finite
             &mut delta,
         );
         assert!(delta.iter().all(|v| *v == 0.0), "{name}");
-        if name != "open-loop" {
+        if name != ControllerKind::OpenLoop {
             assert_eq!(
                 out.status,
                 ControlStatus::Fallback(QpStatus::NonFiniteInput),
@@ -386,19 +386,23 @@ fn crossed_bounds_are_reported_infeasible_not_solved() {
 fn controllers_are_selected_by_name_and_unknown_names_refused() {
     let hand = hand();
     let cfg = ControllerConfig::default();
-    for name in CONTROLLER_NAMES {
-        let c = by_name(name, &hand, &[0.002; 4], &cfg).unwrap();
-        assert_eq!(c.name(), name);
+    for kind in ControllerKind::ALL {
+        let c = kind
+            .name()
+            .parse::<ControllerKind>()
+            .unwrap()
+            .build(&hand, &[0.002; 4], &cfg);
+        assert_eq!(c.kind(), kind);
+        assert_eq!(c.name(), kind.name());
         assert_eq!(c.rate_divisor(), 10);
     }
-    assert!(by_name("pid", &hand, &[0.002; 4], &cfg).is_none());
-    assert!(
-        ControllerConfig {
-            trust_region: 0.0,
-            ..Default::default()
-        }
-        .validate()
-        .unwrap_err()
-        .contains("trust_region")
-    );
+    let e = "pid".parse::<ControllerKind>().unwrap_err().to_string();
+    assert!(e.contains("'pid'") && e.contains("qp-lesson"), "{e}");
+    let e = ControllerConfig {
+        trust_region: 0.0,
+        ..Default::default()
+    }
+    .validate()
+    .unwrap_err();
+    assert_eq!(e.key, "trust_region");
 }

@@ -157,7 +157,16 @@ fn missing_assets_and_unknown_names_exit_2() {
     assert!(e.contains("/no/such/"), "{e}");
     let p = variant(|t| t.replace("name = \"qp\"", "name = \"pid\""));
     let e = bad(&p);
-    assert!(e.contains("controller.name") && e.contains("'pid'"), "{e}");
+    let line = std::fs::read_to_string(&p)
+        .unwrap()
+        .lines()
+        .position(|l| l.contains("name = \"pid\""))
+        .unwrap()
+        + 1;
+    assert!(
+        e.contains(&format!(":{line}:")) && e.contains("unknown controller 'pid'"),
+        "{e}"
+    );
     let p = variant(|t| t.replace("pose = \"pinch_cube50\"", "pose = \"fist\""));
     let e = bad(&p);
     assert!(e.contains("grasp.pose") && e.contains("'fist'"), "{e}");
@@ -352,7 +361,7 @@ fn a_sensor_fault_on_a_pad_the_hand_does_not_have_is_bad_input() {
     });
     let line = bad(&p);
     assert!(
-        line.contains("perturbations[1].pad")
+        line.contains("perturbations.1.pad")
             && line.contains("'thumbb'")
             && line.contains("index, middle, ring, thumb"),
         "{line}"

@@ -316,6 +316,6 @@ fn invalid_sensor_settings_are_refused_by_name() {
         ),
     ] {
         let e = TactileSystem::new(&hand, &m, 1).unwrap_err();
-        assert!(e.contains(field) && e.contains("pad 'index'"), "{e}");
+        assert_eq!(e.key, format!("pads.index.{field}"), "{e}");
     }
 }

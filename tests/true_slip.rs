@@ -90,7 +90,7 @@ fn a_cube_resting_on_a_still_pad_does_not_slide() {
 #[test]
 fn solver_compliance_under_a_wrist_shake_is_not_counted_as_slip() {
     use tactile_grasp::grasp::GraspSetup;
-    use tactile_grasp::refine::{ControllerConfig, by_name};
+    use tactile_grasp::refine::{ControllerConfig, ControllerKind};
     use tactile_grasp::runner::{Perturbation, TrialConfig, WristMotion, run_trial};
     let hand = HandModel::load("assets/hands/four_finger/hand.toml").unwrap();
     let mut setup = GraspSetup::four_finger_cube(&hand).unwrap();
@@ -112,7 +112,7 @@ fn solver_compliance_under_a_wrist_shake_is_not_counted_as_slip() {
             ..Default::default()
         };
         cfg.outcome.cone_tolerance = cone_tolerance;
-        let mut c = by_name("open-loop", &hand, &pitches, &ControllerConfig::default()).unwrap();
+        let mut c = ControllerKind::OpenLoop.build(&hand, &pitches, &ControllerConfig::default());
         run_trial(&hand, &setup, &cfg, c.as_mut()).unwrap()
     };
     let o = run(OutcomeConfig::default().cone_tolerance);

@@ -44,22 +44,20 @@ impl Default for EstimatorConfig {
 
 impl EstimatorConfig {
     /// Checks every value.
-    pub fn validate(&self) -> Result<(), String> {
-        if !(self.mu.is_finite() && self.mu > 0.0) {
-            return Err(format!("mu: expected a finite value > 0, got {}", self.mu));
-        }
-        if !(self.contact_off >= 0.0
-            && self.contact_on >= self.contact_off
-            && self.contact_on.is_finite())
-        {
-            return Err(format!(
-                "contact thresholds: expected 0 <= contact_off <= contact_on, got {} and {}",
-                self.contact_off, self.contact_on
+    pub fn validate(&self) -> Result<(), crate::validate::FieldError> {
+        use crate::validate::{FieldError, non_negative, positive};
+        positive(self.mu, "mu")?;
+        non_negative(self.contact_off, "contact_off")?;
+        if !(self.contact_on >= self.contact_off && self.contact_on.is_finite()) {
+            return Err(FieldError::new(
+                "contact_on",
+                format!(
+                    "expected a finite value >= contact_off = {}, got {}",
+                    self.contact_off, self.contact_on
+                ),
             ));
         }
-        if !(self.pressure_threshold.is_finite() && self.pressure_threshold >= 0.0) {
-            return Err("pressure_threshold: expected a finite value >= 0".into());
-        }
+        non_negative(self.pressure_threshold, "pressure_threshold")?;
         Ok(())
     }
 }

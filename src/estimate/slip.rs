@@ -52,27 +52,18 @@ impl Default for SlipDetectorConfig {
 
 impl SlipDetectorConfig {
     /// Checks every value, naming the first bad one.
-    pub fn validate(&self) -> Result<(), String> {
-        for (name, v) in [
-            ("cone_margin", self.cone_margin),
-            ("noise_factor", self.noise_factor),
-            ("release", self.release),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(format!(
-                    "slip detector {name}: expected a finite value >= 0, got {v}"
-                ));
-            }
-        }
+    pub fn validate(&self) -> Result<(), crate::validate::FieldError> {
+        use crate::validate::{FieldError, non_negative};
+        non_negative(self.cone_margin, "cone_margin")?;
+        non_negative(self.noise_factor, "noise_factor")?;
+        non_negative(self.release, "release")?;
         if !(self.noise_weight > 0.0 && self.noise_weight <= 1.0) {
-            return Err(format!(
-                "slip detector noise_weight: expected a value in (0, 1], got {}",
-                self.noise_weight
+            return Err(FieldError::new(
+                "noise_weight",
+                format!("expected a value in (0, 1], got {}", self.noise_weight),
             ));
         }
-        if self.min_pads == 0 {
-            return Err("slip detector min_pads: expected at least 1".into());
-        }
+        crate::validate::count_within(self.min_pads, 1, usize::MAX, "min_pads")?;
         Ok(())
     }
 }

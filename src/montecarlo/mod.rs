@@ -18,13 +18,15 @@
 pub mod stats;
 
 use crate::model::HandModel;
+use crate::refine::ControllerKind;
 use crate::scenario::{LoadedScenario, ParamSpec, Sampler, Scenario, ScenarioError};
+use crate::validate::FieldError;
 use serde::{Deserialize, Serialize};
 use stats::{Spread, Z95, mcnemar_exact, wilson};
 use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::AtomicBool;
 
 /// Why a study could not run, resume or merge. Display is one line.
 #[derive(Debug, thiserror::Error)]
@@ -40,9 +42,34 @@ pub enum StudyError {
         /// What went wrong.
         msg: String,
     },
-    /// The options are inconsistent.
+    /// The output folder already holds a study's records (and the run does not resume).
+    #[error("{}: exists: resume that study, or choose another output folder", path.display())]
+    Exists {
+        /// Its `trials.jsonl`.
+        path: PathBuf,
+    },
+    /// A resumed folder holds another study.
+    #[error("{}: holds a different study ({field} differs)", path.display())]
+    Different {
+        /// Its `study.json`.
+        path: PathBuf,
+        /// The first setting that differs.
+        field: &'static str,
+    },
+    /// A merge was given no folders.
+    #[error("merge: no folders given")]
+    NoShards,
+    /// A merge lacks a slice.
+    #[error("merge: shard {index}/{count} is missing")]
+    MissingShard {
+        /// The missing slice.
+        index: u64,
+        /// Slices in the study.
+        count: u64,
+    },
+    /// An option is out of range.
     #[error("{0}")]
-    Usage(String),
+    Options(#[from] FieldError),
 }
 
 fn file_err(path: &Path, msg: impl std::fmt::Display) -> StudyError {
@@ -62,24 +89,31 @@ pub struct Shard {
 }
 
 impl Shard {
-    /// Parses `K/N` with 0 <= K < N.
-    pub fn parse(s: &str) -> Result<Shard, String> {
-        let (k, n) = s
-            .split_once('/')
-            .ok_or_else(|| format!("--shard: expected K/N (e.g. 0/4), got '{s}'"))?;
-        let (k, n): (u64, u64) = match (k.trim().parse(), n.trim().parse()) {
-            (Ok(k), Ok(n)) => (k, n),
-            _ => return Err(format!("--shard: expected K/N with integers, got '{s}'")),
-        };
-        if n == 0 || k >= n {
-            return Err(format!("--shard: expected 0 <= K < N, got {k}/{n}"));
-        }
-        Ok(Shard { index: k, count: n })
-    }
-
     /// Whether trial `i` belongs to this slice.
     pub fn contains(&self, i: u64) -> bool {
         i % self.count == self.index
+    }
+}
+
+/// A shard that is not `K/N` with 0 <= K < N.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("expected K/N with integers 0 <= K < N (e.g. 0/4), got '{0}'")]
+pub struct BadShard(pub String);
+
+impl std::str::FromStr for Shard {
+    type Err = BadShard;
+    /// Parses `K/N` with 0 <= K < N.
+    fn from_str(s: &str) -> Result<Shard, BadShard> {
+        let bad = || BadShard(s.to_string());
+        let (k, n) = s.split_once('/').ok_or_else(bad)?;
+        let (k, n): (u64, u64) = (
+            k.trim().parse().map_err(|_| bad())?,
+            n.trim().parse().map_err(|_| bad())?,
+        );
+        if n == 0 || k >= n {
+            return Err(bad());
+        }
+        Ok(Shard { index: k, count: n })
     }
 }
 
@@ -95,7 +129,7 @@ pub struct StudyInfo {
     /// Trials in the whole study.
     pub trials: u64,
     /// Controllers, in order.
-    pub controllers: Vec<String>,
+    pub controllers: Vec<ControllerKind>,
     /// The sampled parameters.
     pub params: Vec<ParamSpec>,
     /// Bins per robustness curve.
@@ -173,7 +207,7 @@ impl Study {
     }
 
     /// Runs trial `i` under every controller.
-    pub fn run_trial(&self, seed: u64, i: u64, controllers: &[String]) -> TrialRecord {
+    pub fn run_trial(&self, seed: u64, i: u64, controllers: &[ControllerKind]) -> TrialRecord {
         let d = self.sampler.draw(seed, i);
         let params = self
             .sampler
@@ -201,7 +235,7 @@ impl Study {
         let hand = crate::scenario::hand_with_overrides(&self.hand, &spec);
         for c in controllers {
             let mut s = spec.clone();
-            s.controller.name = c.clone();
+            s.controller.name = *c;
             rec.results.push(run_controller(&self.path, s, &hand));
         }
         rec
@@ -213,7 +247,7 @@ fn fin(x: f64) -> Option<f64> {
 }
 
 fn run_controller(path: &Path, spec: Scenario, hand: &HandModel) -> ControllerResult {
-    let name = spec.controller.name.clone();
+    let name = spec.controller.name;
     let starts = spec.perturbation_times();
     let sc = LoadedScenario {
         path: path.to_path_buf(),
@@ -226,7 +260,7 @@ fn run_controller(path: &Path, spec: Scenario, hand: &HandModel) -> ControllerRe
             controller: name,
             success: false,
             outcome: None,
-            error: Some(crate::model::one_line(&e)),
+            error: Some(crate::model::one_line(&e.to_string())),
         },
         Ok(run) => {
             let o = &run.outcome;
@@ -309,7 +343,7 @@ pub struct TrialRecord {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct ControllerResult {
     /// The controller.
-    pub controller: String,
+    pub controller: ControllerKind,
     /// Every `[expect]` check passed (held, when the scenario has none); false on error.
     pub success: bool,
     /// What happened (absent when the trial could not run).
@@ -398,7 +432,7 @@ pub struct RunOptions {
     /// Worker threads (>= 1).
     pub jobs: usize,
     /// Controllers, in order.
-    pub controllers: Vec<String>,
+    pub controllers: Vec<ControllerKind>,
     /// Output folder.
     pub out: PathBuf,
     /// Continue the run in `out`.
@@ -407,6 +441,32 @@ pub struct RunOptions {
     pub shard: Option<Shard>,
     /// Progress display.
     pub progress: Progress,
+}
+
+/// Most trials one study may hold.
+pub const MAX_TRIALS: u64 = 10_000_000;
+/// Most worker threads.
+pub const MAX_JOBS: usize = 256;
+
+impl RunOptions {
+    /// Checks the options: 1..=[`MAX_TRIALS`] trials, 1..=[`MAX_JOBS`] jobs, at least one
+    /// controller, each once.
+    pub fn validate(&self) -> Result<(), FieldError> {
+        crate::validate::count_within(self.trials, 1, MAX_TRIALS, "trials")?;
+        crate::validate::count_within(self.jobs, 1, MAX_JOBS, "jobs")?;
+        if self.controllers.is_empty() {
+            return Err(FieldError::new("controllers", "expected at least one"));
+        }
+        for (i, c) in self.controllers.iter().enumerate() {
+            if self.controllers[..i].contains(c) {
+                return Err(FieldError::new(
+                    "controllers",
+                    format!("'{c}' is listed twice (each controller runs once per trial)"),
+                ));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// What a run did.
@@ -510,12 +570,7 @@ fn differs(a: &StudyInfo, b: &StudyInfo) -> Option<&'static str> {
 /// new trial starts; the ones running finish and are kept.
 pub fn run(study: &Study, opts: &RunOptions, stop: &AtomicBool) -> Result<RunReport, StudyError> {
     let t0 = std::time::Instant::now();
-    if opts.trials == 0 {
-        return Err(StudyError::Usage("--trials: expected at least 1".into()));
-    }
-    if opts.jobs == 0 {
-        return Err(StudyError::Usage("--jobs: expected at least 1".into()));
-    }
+    opts.validate()?;
     let info = study.info(opts);
     let dir = &opts.out;
     std::fs::create_dir_all(dir).map_err(|e| file_err(dir, e))?;
@@ -528,12 +583,10 @@ pub fn run(study: &Study, opts: &RunOptions, stop: &AtomicBool) -> Result<RunRep
                 let old: StudyInfo = serde_json::from_str(&text)
                     .map_err(|e| file_err(&study_path, format!("not a study description: {e}")))?;
                 if let Some(f) = differs(&old, &info) {
-                    return Err(file_err(
-                        &study_path,
-                        format!(
-                            "--resume: this folder holds a different study ({f} differs); use another --out"
-                        ),
-                    ));
+                    return Err(StudyError::Different {
+                        path: study_path,
+                        field: f,
+                    });
                 }
             }
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
@@ -549,10 +602,7 @@ pub fn run(study: &Study, opts: &RunOptions, stop: &AtomicBool) -> Result<RunRep
             lines.insert(i, (line, rec));
         }
     } else if std::fs::metadata(&trials_path).is_ok_and(|m| m.len() > 0) {
-        return Err(file_err(
-            &trials_path,
-            "exists: pass --resume to continue that study, or choose another --out",
-        ));
+        return Err(StudyError::Exists { path: trials_path });
     }
     write_atomic(&study_path, json_pretty(&info).as_bytes())?;
     // Start the append-only log from the records kept (drops a torn line).
@@ -573,44 +623,28 @@ pub fn run(study: &Study, opts: &RunOptions, stop: &AtomicBool) -> Result<RunRep
         .open(&trials_path)
         .map_err(|e| file_err(&trials_path, e))?;
     let mut bar = ProgressShow::new(opts.progress, todo.len() as u64, resumed);
-    let next = AtomicUsize::new(0);
-    let (tx, rx) = std::sync::mpsc::channel::<TrialRecord>();
     let mut write_error = None;
     let mut ran = 0u64;
-    std::thread::scope(|s| {
-        for _ in 0..opts.jobs.min(todo.len().max(1)) {
-            let tx = tx.clone();
-            let (todo, next) = (&todo, &next);
-            s.spawn(move || {
-                loop {
-                    if stop.load(Ordering::SeqCst) {
-                        break;
-                    }
-                    let k = next.fetch_add(1, Ordering::SeqCst);
-                    let Some(&i) = todo.get(k) else { break };
-                    let rec = study.run_trial(opts.seed, i, &opts.controllers);
-                    if tx.send(rec).is_err() {
-                        break;
-                    }
-                }
-            });
-        }
-        drop(tx);
-        for rec in rx {
+    crate::pool::run(
+        &todo,
+        opts.jobs,
+        stop,
+        |&i| study.run_trial(opts.seed, i, &opts.controllers),
+        |_, rec| {
             let mut line = serde_json::to_string(&rec).expect("plain data serializes");
             line.push('\n');
             // One write per record: a kill can tear at most the line being written.
             if let Err(e) = log.write_all(line.as_bytes()).and_then(|_| log.flush()) {
                 write_error.get_or_insert(file_err(&trials_path, e));
-                stop.store(true, Ordering::SeqCst);
-                continue;
+                return false;
             }
             line.pop();
             ran += 1;
             bar.tick(&rec);
             lines.insert(rec.trial, (line, rec));
-        }
-    });
+            true
+        },
+    );
     bar.finish();
     if let Some(e) = write_error {
         return Err(e);
@@ -671,7 +705,7 @@ fn write_outputs(
             .iter()
             .map(|(name, bins)| {
                 (
-                    name.clone(),
+                    name.to_string(),
                     c.bins
                         .iter()
                         .zip(bins)
@@ -710,7 +744,7 @@ fn file_stem(s: &str) -> String {
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct ControllerStats {
     /// The controller.
-    pub controller: String,
+    pub controller: ControllerKind,
     /// Valid trials.
     pub trials: u64,
     /// Trials that met every expectation.
@@ -751,9 +785,9 @@ pub struct ControllerStats {
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct PairStats {
     /// First controller.
-    pub a: String,
+    pub a: ControllerKind,
     /// Second controller.
-    pub b: String,
+    pub b: ControllerKind,
     /// Both succeeded.
     pub both: u64,
     /// Only `a` succeeded.
@@ -800,7 +834,7 @@ pub struct Curve {
     /// The bins.
     pub bins: Vec<BinEdge>,
     /// Per controller: counts per bin.
-    pub controllers: Vec<(String, Vec<BinCount>)>,
+    pub controllers: Vec<(ControllerKind, Vec<BinCount>)>,
 }
 
 /// The statistics of a study (`summary.json`): a pure function of the study description
@@ -896,7 +930,7 @@ pub fn summarize(info: &StudyInfo, records: &[&TrialRecord]) -> Summary {
             let outs: Vec<&TrialMetrics> = rs.iter().filter_map(|r| r.outcome.as_ref()).collect();
             let first_p = |m: &TrialMetrics| m.recovered_after.first().copied();
             ControllerStats {
-                controller: name.clone(),
+                controller: *name,
                 trials: n,
                 successes: k,
                 rate: if n > 0 { k as f64 / n as f64 } else { 0.0 },
@@ -943,8 +977,8 @@ pub fn summarize(info: &StudyInfo, records: &[&TrialRecord]) -> Summary {
             }
             let n = valid.len().max(1) as f64;
             paired.push(PairStats {
-                a: info.controllers[a].clone(),
-                b: info.controllers[b].clone(),
+                a: info.controllers[a],
+                b: info.controllers[b],
                 both,
                 only_a: oa,
                 only_b: ob,
@@ -983,7 +1017,7 @@ pub fn summarize(info: &StudyInfo, records: &[&TrialRecord]) -> Summary {
                             ci95: wilson(k, n, Z95).into(),
                         })
                         .collect();
-                    (name.clone(), counts)
+                    (*name, counts)
                 })
                 .collect();
             Curve {
@@ -1093,7 +1127,7 @@ pub fn table(s: &Summary) -> String {
 /// the same `study.json`, `trials.jsonl`, `summary.json` and curves as one unsharded run.
 pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Summary, StudyError> {
     if dirs.is_empty() {
-        return Err(StudyError::Usage("merge: no folders given".into()));
+        return Err(StudyError::NoShards);
     }
     let mut infos = Vec::new();
     for d in dirs {
@@ -1107,7 +1141,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Summary, StudyError> {
     let Some(shard0) = first.shard else {
         return Err(file_err(
             &infos[0].0.join("study.json"),
-            "not a shard (run with --shard K/N)",
+            "not a shard (its study.json names no slice)",
         ));
     };
     let mut seen = vec![None; shard0.count as usize];
@@ -1115,7 +1149,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Summary, StudyError> {
     for (d, info) in &infos {
         let p = d.join("study.json");
         let Some(sh) = info.shard else {
-            return Err(file_err(&p, "not a shard (run with --shard K/N)"));
+            return Err(file_err(&p, "not a shard (its study.json names no slice)"));
         };
         let mut a = info.clone();
         a.shard = first.shard;
@@ -1154,7 +1188,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Summary, StudyError> {
             return Err(file_err(
                 &d.join("trials.jsonl"),
                 format!(
-                    "shard {}/{} has {} of its {want} trials; finish it with --resume",
+                    "shard {}/{} has {} of its {want} trials; finish it (resume it) before merging",
                     sh.index,
                     sh.count,
                     recs.len()
@@ -1172,10 +1206,10 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Summary, StudyError> {
         }
     }
     if let Some(k) = seen.iter().position(|s| s.is_none()) {
-        return Err(StudyError::Usage(format!(
-            "merge: shard {k}/{} is missing",
-            shard0.count
-        )));
+        return Err(StudyError::MissingShard {
+            index: k as u64,
+            count: shard0.count,
+        });
     }
     let mut info = first;
     info.shard = None;

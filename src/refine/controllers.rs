@@ -2,14 +2,12 @@
 //! Problem 5); the force-level `qp` is in `force.rs`.
 
 use super::{
-    ControlInput, ControlOutput, ControlStatus, Controller, CostConfig, LocalModel, LocalQp,
-    QpData, QpStatus,
+    ControlInput, ControlOutput, ControlStatus, Controller, ControllerKind, CostConfig, LocalModel,
+    LocalQp, QpData, QpStatus,
 };
 use crate::model::{HandModel, Kinematics, LinkPoses};
+use crate::validate::{FieldError, count_within, non_negative, positive};
 use nalgebra::{DMatrix, DVector};
-
-/// Names accepted by [`by_name`].
-pub const CONTROLLER_NAMES: [&str; 5] = ["open-loop", "grip", "gradient", "qp", "qp-lesson"];
 
 /// Settings shared by the refining controllers.
 #[derive(Clone, Debug, PartialEq)]
@@ -93,11 +91,9 @@ impl Default for ControllerConfig {
 
 impl ControllerConfig {
     /// Checks every value; the message names the field.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), FieldError> {
         let (pos, nonneg) = (positive, non_negative);
-        if self.rate_divisor == 0 {
-            return Err("rate_divisor: expected >= 1".into());
-        }
+        count_within(self.rate_divisor, 1, 1000, "rate_divisor")?;
         nonneg(self.cost.w_slip, "w_slip")?;
         nonneg(self.cost.w_pos, "w_pos")?;
         nonneg(self.cost.w_align, "w_align")?;
@@ -118,33 +114,6 @@ impl ControllerConfig {
         nonneg(self.stall_progress, "stall_progress")?;
         nonneg(self.rearm_margin, "rearm_margin")?;
         self.force.validate()
-    }
-}
-
-/// `Ok` for a finite value > 0, else the message naming `field`.
-pub(super) fn positive(v: f64, field: &str) -> Result<(), String> {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err(format!("{field}: expected a finite value > 0, got {v}"))
-    }
-}
-
-/// `Ok` for a finite value ≥ 0, else the message naming `field`.
-pub(super) fn non_negative(v: f64, field: &str) -> Result<(), String> {
-    if v.is_finite() && v >= 0.0 {
-        Ok(())
-    } else {
-        Err(format!("{field}: expected a finite value >= 0, got {v}"))
-    }
-}
-
-/// `Ok` for a finite value in [0, 1), else the message naming `field`.
-pub(super) fn fraction(v: f64, field: &str) -> Result<(), String> {
-    if v.is_finite() && (0.0..1.0).contains(&v) {
-        Ok(())
-    } else {
-        Err(format!("{field}: expected a value in [0, 1), got {v}"))
     }
 }
 
@@ -388,8 +357,8 @@ impl OpenLoop {
 }
 
 impl Controller for OpenLoop {
-    fn name(&self) -> &'static str {
-        "open-loop"
+    fn kind(&self) -> ControllerKind {
+        ControllerKind::OpenLoop
     }
     fn rate_divisor(&self) -> usize {
         self.rate
@@ -423,8 +392,8 @@ impl GripController {
 }
 
 impl Controller for GripController {
-    fn name(&self) -> &'static str {
-        "grip"
+    fn kind(&self) -> ControllerKind {
+        ControllerKind::Grip
     }
     fn rate_divisor(&self) -> usize {
         self.cfg.rate_divisor
@@ -511,8 +480,8 @@ impl GradientController {
 }
 
 impl Controller for GradientController {
-    fn name(&self) -> &'static str {
-        "gradient"
+    fn kind(&self) -> ControllerKind {
+        ControllerKind::Gradient
     }
     fn rate_divisor(&self) -> usize {
         self.cfg.rate_divisor
@@ -645,8 +614,8 @@ impl QpController {
 }
 
 impl Controller for QpController {
-    fn name(&self) -> &'static str {
-        "qp-lesson"
+    fn kind(&self) -> ControllerKind {
+        ControllerKind::QpLesson
     }
     fn rate_divisor(&self) -> usize {
         self.cfg.rate_divisor
@@ -763,22 +732,4 @@ impl QpController {
             }
         }
     }
-}
-
-/// Builds a controller by name (`open-loop`, `grip`, `gradient`, `qp`, `qp-lesson`); `None`
-/// for an unknown name.
-pub fn by_name(
-    name: &str,
-    hand: &HandModel,
-    pitches: &[f64],
-    cfg: &ControllerConfig,
-) -> Option<Box<dyn Controller>> {
-    Some(match name {
-        "open-loop" => Box::new(OpenLoop::new(hand.num_joints(), cfg)),
-        "grip" => Box::new(GripController::new(hand, pitches, cfg)),
-        "gradient" => Box::new(GradientController::new(hand, pitches, cfg)),
-        "qp" => Box::new(super::ForceQpController::new(hand, pitches, cfg)),
-        "qp-lesson" => Box::new(QpController::new(hand, pitches, cfg)),
-        _ => return None,
-    })
 }

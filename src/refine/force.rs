@@ -130,8 +130,8 @@ impl Default for ForceConfig {
 
 impl ForceConfig {
     /// Checks every value; the error names the field.
-    pub fn validate(&self) -> Result<(), String> {
-        use super::controllers::{fraction, non_negative as nonneg, positive as pos};
+    pub fn validate(&self) -> Result<(), crate::validate::FieldError> {
+        use crate::validate::{fraction, non_negative as nonneg, positive as pos};
         pos(self.model.contact_stiffness, "contact_stiffness")?;
         fraction(self.cone_margin, "cone_margin")?;
         fraction(self.slip_cone_margin, "slip_cone_margin")?;
@@ -433,8 +433,8 @@ impl ForceQpController {
 }
 
 impl Controller for ForceQpController {
-    fn name(&self) -> &'static str {
-        "qp"
+    fn kind(&self) -> super::ControllerKind {
+        super::ControllerKind::Qp
     }
     fn rate_divisor(&self) -> usize {
         self.cfg.rate_divisor

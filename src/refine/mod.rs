@@ -11,16 +11,18 @@ mod cost;
 mod force;
 mod force_qp;
 mod grasp_map;
+mod kind;
 mod qp;
 
 pub use controllers::{
-    CONTROLLER_NAMES, ControllerConfig, Decision, GradientController, GripController, OpenLoop,
-    QpController, by_name, projected_gradient_step,
+    ControllerConfig, Decision, GradientController, GripController, OpenLoop, QpController,
+    projected_gradient_step,
 };
 pub use cost::{CostConfig, GraspPlan, LocalModel};
 pub use force::{ForceConfig, ForceDecision, ForceQpController};
 pub use force_qp::{ForceQp, ForceQpData, ForceQpSolution, PadRows, tangent_basis};
 pub use grasp_map::{GraspModel, GraspModelConfig};
+pub use kind::{ControllerKind, UnknownController};
 pub use qp::{LocalQp, QpData, QpSolution, QpStatus};
 
 use crate::estimate::ContactEstimate;
@@ -95,8 +97,12 @@ pub struct ControlOutput {
 
 /// The interface of every controller.
 pub trait Controller: Send {
+    /// Which controller it is.
+    fn kind(&self) -> ControllerKind;
     /// Its name (`open-loop`, `grip`, `gradient`, `qp`, `qp-lesson`).
-    fn name(&self) -> &'static str;
+    fn name(&self) -> &'static str {
+        self.kind().name()
+    }
     /// Control rate as a divisor of the physics rate.
     fn rate_divisor(&self) -> usize;
     /// One control tick: writes the change of the joint targets into `delta` (one entry

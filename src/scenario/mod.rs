@@ -5,13 +5,16 @@
 //! Errors name the file, the line and column, and what was expected (with the nearest
 //! valid key for a misspelt one).
 
+mod builtin;
 mod montecarlo;
 mod spec;
 
+pub use builtin::{Builtin, BuiltinRun};
 pub use montecarlo::{DistKind, Draw, MonteCarloSpec, ParamSpec, Sampler, trial_seed};
 pub use spec::*;
 
 use crate::model::{HandModel, ModelError};
+use crate::validate::FieldError;
 use std::path::{Path, PathBuf};
 
 /// Why a scenario could not be used. Display is one line.
@@ -37,9 +40,34 @@ pub enum ScenarioError {
         /// What was wrong.
         msg: String,
     },
+    /// A value out of range, located in the file.
+    #[error("{}:{line}:{col}: {source}", path.display())]
+    Field {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line.
+        line: usize,
+        /// 1-based column.
+        col: usize,
+        /// The key and what was expected.
+        source: FieldError,
+    },
     /// An asset the scenario names is bad (hand, URDF, mesh).
     #[error("{0}")]
     Asset(#[from] ModelError),
+}
+
+impl ScenarioError {
+    /// A field error of the scenario `text` read from `path`, located at its key path.
+    pub fn field(path: &Path, text: &str, source: FieldError) -> Self {
+        let (line, col) = locate(text, &source.keys());
+        ScenarioError::Field {
+            path: path.to_path_buf(),
+            line,
+            col,
+            source,
+        }
+    }
 }
 
 /// A scenario with its assets loaded.
@@ -113,7 +141,11 @@ pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
     })?;
     let dir = path.parent().unwrap_or(Path::new("."));
     spec.resolve_paths(dir);
-    spec.validate(text, path)?;
+    spec.validate()
+        .map_err(|e| ScenarioError::field(path, text, e))?;
+    if spec.montecarlo.is_some() {
+        Sampler::new(&spec, text, path)?;
+    }
     Ok(spec)
 }
 
@@ -178,34 +210,65 @@ impl ScenarioRun {
     }
 }
 
+/// Why a loaded scenario could not be run to its end. Display is one line naming the file.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The scenario could not be compiled into a trial (a mesh that cannot be read, a name
+    /// the hand does not have).
+    #[error("{}: {source}", path.display())]
+    Setup {
+        /// The scenario file.
+        path: PathBuf,
+        /// The key and what was wrong.
+        source: FieldError,
+    },
+    /// The simulator refused the trial.
+    #[error("{}: {source}", path.display())]
+    Sim {
+        /// The scenario file.
+        path: PathBuf,
+        /// What it refused.
+        source: crate::sim::SimError,
+    },
+    /// The trial panicked (a bug, or an engine failure not caught earlier).
+    #[error("{}: the trial panicked: {message}", path.display())]
+    Panicked {
+        /// The scenario file.
+        path: PathBuf,
+        /// The panic's message, on one line.
+        message: String,
+    },
+}
+
 /// Runs a loaded scenario with its controller.
-pub fn execute(sc: &LoadedScenario) -> Result<ScenarioRun, String> {
-    use crate::refine::by_name;
+pub fn execute(sc: &LoadedScenario) -> Result<ScenarioRun, RunError> {
+    execute_until(sc, &std::sync::atomic::AtomicBool::new(false))
+}
+
+/// [`execute`], stopping early when `stop` is raised (the outcome is then marked
+/// interrupted and covers what ran).
+pub fn execute_until(
+    sc: &LoadedScenario,
+    stop: &std::sync::atomic::AtomicBool,
+) -> Result<ScenarioRun, RunError> {
     let hand = &sc.hand;
-    let setup = sc
-        .spec
-        .setup(hand)
-        .map_err(|e| format!("{}: {e}", sc.path.display()))?;
+    let setup_err = |source| RunError::Setup {
+        path: sc.path.clone(),
+        source,
+    };
+    let setup = sc.spec.setup(hand).map_err(setup_err)?;
     let pitches = crate::tactile::pad_pitches(hand);
-    let mut ctl = by_name(
-        &sc.spec.controller.name,
-        hand,
-        &pitches,
-        &sc.spec.controller.config(),
-    )
-    .ok_or_else(|| {
-        format!(
-            "{}: unknown controller '{}'",
-            sc.path.display(),
-            sc.spec.controller.name
-        )
-    })?;
-    let trial = sc
+    let mut ctl = sc
         .spec
-        .trial(hand)
-        .map_err(|e| format!("{}: {e}", sc.path.display()))?;
-    let outcome = crate::runner::run_trial(hand, &setup, &trial, ctl.as_mut())
-        .map_err(|e| format!("{}: {e}", sc.path.display()))?;
+        .controller
+        .name
+        .build(hand, &pitches, &sc.spec.controller.config());
+    let trial = sc.spec.trial(hand).map_err(setup_err)?;
+    let outcome = crate::runner::run_trial_until(hand, &setup, &trial, ctl.as_mut(), stop)
+        .map_err(|source| RunError::Sim {
+            path: sc.path.clone(),
+            source,
+        })?;
     let checks = sc
         .spec
         .expect
@@ -215,18 +278,17 @@ pub fn execute(sc: &LoadedScenario) -> Result<ScenarioRun, String> {
 
 /// [`execute`], with a panic inside the trial turned into an error carrying its message,
 /// so that one bad trial cannot take a batch down.
-pub fn execute_catching(sc: &LoadedScenario) -> Result<ScenarioRun, String> {
+pub fn execute_catching(sc: &LoadedScenario) -> Result<ScenarioRun, RunError> {
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| execute(sc))).unwrap_or_else(|p| {
         let msg = p
             .downcast_ref::<&str>()
             .map(|s| s.to_string())
             .or_else(|| p.downcast_ref::<String>().cloned())
             .unwrap_or_default();
-        Err(format!(
-            "{}: the trial panicked: {}",
-            sc.path.display(),
-            crate::model::one_line(&msg)
-        ))
+        Err(RunError::Panicked {
+            path: sc.path.clone(),
+            message: crate::model::one_line(&msg),
+        })
     })
 }
 
@@ -253,34 +315,63 @@ pub fn collect(args: &[PathBuf]) -> Result<Vec<PathBuf>, ScenarioError> {
     Ok(out)
 }
 
-/// JUnit XML for a set of results (name, passed, message, seconds).
-pub fn junit_xml(suite: &str, cases: &[(String, Result<bool, String>, String, f64)]) -> String {
+/// How one case of a JUnit report ended.
+#[derive(Clone, Debug, PartialEq)]
+pub enum CaseResult {
+    /// Every expectation held.
+    Passed,
+    /// An expectation failed: which, and by how much.
+    Failed(String),
+    /// The case could not run: why.
+    Error(String),
+}
+
+/// One case of a JUnit report.
+#[derive(Clone, Debug, PartialEq)]
+pub struct JunitCase {
+    /// The scenario's file name.
+    pub name: String,
+    /// How it ended.
+    pub result: CaseResult,
+    /// Wall time, s.
+    pub seconds: f64,
+}
+
+/// JUnit XML for a set of results.
+pub fn junit_xml(suite: &str, cases: &[JunitCase]) -> String {
     let esc = |s: &str| {
         s.replace('&', "&amp;")
             .replace('<', "&lt;")
             .replace('>', "&gt;")
             .replace('"', "&quot;")
     };
-    let failures = cases.iter().filter(|c| matches!(c.1, Ok(false))).count();
-    let errors = cases.iter().filter(|c| c.1.is_err()).count();
+    let failures = cases
+        .iter()
+        .filter(|c| matches!(c.result, CaseResult::Failed(_)))
+        .count();
+    let errors = cases
+        .iter()
+        .filter(|c| matches!(c.result, CaseResult::Error(_)))
+        .count();
     let mut s = format!(
         "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<testsuite name=\"{}\" tests=\"{}\" failures=\"{failures}\" errors=\"{errors}\">\n",
         esc(suite),
         cases.len()
     );
-    for (name, result, msg, secs) in cases {
+    for c in cases {
         s.push_str(&format!(
-            "  <testcase name=\"{}\" classname=\"{}\" time=\"{secs:.3}\"",
-            esc(name),
-            esc(suite)
+            "  <testcase name=\"{}\" classname=\"{}\" time=\"{:.3}\"",
+            esc(&c.name),
+            esc(suite),
+            c.seconds
         ));
-        match result {
-            Ok(true) => s.push_str("/>\n"),
-            Ok(false) => s.push_str(&format!(
+        match &c.result {
+            CaseResult::Passed => s.push_str("/>\n"),
+            CaseResult::Failed(msg) => s.push_str(&format!(
                 ">\n    <failure message=\"{}\"/>\n  </testcase>\n",
                 esc(msg)
             )),
-            Err(e) => s.push_str(&format!(
+            CaseResult::Error(e) => s.push_str(&format!(
                 ">\n    <error message=\"{}\"/>\n  </testcase>\n",
                 esc(e)
             )),

@@ -10,7 +10,8 @@
 //! nominal values), so a distribution that reaches invalid values is reported at its own
 //! line before anything runs.
 
-use super::{Scenario, ScenarioError, locate};
+use super::{Scenario, ScenarioError};
+use crate::refine::ControllerKind;
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, Normal};
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -149,7 +150,7 @@ pub struct MonteCarloSpec {
     pub seed: u64,
     /// Controllers when `--controllers` is not given (default: all four).
     #[serde(default = "d_controllers")]
-    pub controllers: Vec<String>,
+    pub controllers: Vec<ControllerKind>,
     /// Bins of each robustness curve (default 8; a choice gets one bin per value).
     #[serde(default = "d_bins")]
     pub bins: usize,
@@ -164,11 +165,8 @@ fn d_trials() -> usize {
 fn d_bins() -> usize {
     8
 }
-fn d_controllers() -> Vec<String> {
-    crate::refine::CONTROLLER_NAMES
-        .iter()
-        .map(|s| s.to_string())
-        .collect()
+fn d_controllers() -> Vec<ControllerKind> {
+    ControllerKind::ALL.to_vec()
 }
 
 /// One step of a parameter path.
@@ -268,8 +266,6 @@ pub struct Sampler {
     value: toml::Value,
     paths: Vec<Vec<Seg>>,
     integer: Vec<bool>,
-    text: String,
-    file: std::path::PathBuf,
 }
 
 /// One trial's draw: the parameter values (in `[montecarlo.params]` order, after rounding)
@@ -309,13 +305,7 @@ impl Sampler {
             msg: "montecarlo: the file has no [montecarlo] table".into(),
         })?;
         let err = |keys: &[&str], msg: String| {
-            let (line, col) = locate(text, keys);
-            ScenarioError::At {
-                path: file.to_path_buf(),
-                line,
-                col,
-                msg: format!("{}: {msg}", keys.join(".")),
-            }
+            ScenarioError::field(file, text, crate::validate::FieldError::at(keys, msg))
         };
         if mc.trials == 0 {
             return Err(err(&["montecarlo", "trials"], "expected at least 1".into()));
@@ -333,13 +323,10 @@ impl Sampler {
             ));
         }
         for (i, c) in mc.controllers.iter().enumerate() {
-            if !crate::refine::CONTROLLER_NAMES.contains(&c.as_str()) {
+            if mc.controllers[..i].contains(c) {
                 return Err(err(
                     &["montecarlo", "controllers", &i.to_string()],
-                    format!(
-                        "unknown controller '{c}' (expected one of {})",
-                        crate::refine::CONTROLLER_NAMES.join(", ")
-                    ),
+                    format!("'{c}' is listed twice (each controller runs once per trial)"),
                 ));
             }
         }
@@ -357,8 +344,6 @@ impl Sampler {
             value,
             paths: Vec::new(),
             integer: Vec::new(),
-            text: text.to_string(),
-            file: file.to_path_buf(),
         };
         let mut labels = std::collections::BTreeSet::new();
         for (i, p) in mc.params.iter().enumerate() {
@@ -440,10 +425,7 @@ impl Sampler {
             .try_into()
             .map_err(|e: toml::de::Error| crate::model::one_line(&e.to_string()))?;
         sc.seed = seed;
-        sc.validate(&self.text, &self.file).map_err(|e| match e {
-            ScenarioError::At { msg, .. } => msg,
-            e => e.to_string(),
-        })?;
+        sc.validate().map_err(|e| e.to_string())?;
         Ok(sc)
     }
 

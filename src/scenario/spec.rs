@@ -4,10 +4,11 @@ use super::{ScenarioError, locate};
 use crate::estimate::EstimatorConfig;
 use crate::grasp::{GraspSetup, HoldTest};
 use crate::model::HandModel;
-use crate::refine::{CONTROLLER_NAMES, ControllerConfig};
+use crate::refine::{ControllerConfig, ControllerKind};
 use crate::runner::{Perturbation, TrialConfig, TrialOutcome, WristMotion};
 use crate::sim::{HandPlacement, ObjectShape, ObjectSpec, WorldConfig};
 use crate::tactile::SensorModel;
+use crate::validate::FieldError;
 use nalgebra::{Isometry3, Vector3};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -287,12 +288,12 @@ impl SensorSpec {
 }
 
 /// `[controller]`: which controller, and overrides of its defaults.
-#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct ControllerSpec {
     /// `open-loop`, `grip`, `gradient`, `qp` or `qp-lesson` (default `qp`).
-    #[serde(default = "d_ctrl")]
-    pub name: String,
+    #[serde(default)]
+    pub name: ControllerKind,
     /// Control rate divisor (default 10).
     pub rate_divisor: Option<usize>,
     /// The prior belief μ̂ about the hand–object friction coefficient (default 0.8). A
@@ -355,46 +356,6 @@ pub struct ControllerSpec {
     pub slide: Option<f64>,
     /// `qp`: regularisation of Δq, per rad² (default 1).
     pub force_lambda: Option<f64>,
-}
-
-fn d_ctrl() -> String {
-    "qp".into()
-}
-
-impl Default for ControllerSpec {
-    fn default() -> Self {
-        ControllerSpec {
-            name: d_ctrl(),
-            rate_divisor: None,
-            mu: None,
-            slip_margin: None,
-            trust_region: None,
-            lambda: None,
-            w_slip: None,
-            w_pos: None,
-            w_align: None,
-            step_size: None,
-            grip_step: None,
-            balance: None,
-            stall_ticks: None,
-            stall_progress: None,
-            rearm_margin: None,
-            cone_margin: None,
-            slip_cone_margin: None,
-            arm_margin: None,
-            force_rate: None,
-            force_cap: None,
-            contact_stiffness: None,
-            learn_force_scale: None,
-            w_move: None,
-            anticipate: None,
-            w_force: None,
-            w_shift: None,
-            w_slide: None,
-            slide: None,
-            force_lambda: None,
-        }
-    }
 }
 
 impl ControllerSpec {
@@ -710,6 +671,15 @@ impl ExpectSpec {
     /// Checks every expectation against `o`; perturbation times for the recovery check.
     pub fn check(&self, o: &TrialOutcome, perturbation_times: &[f64]) -> Vec<Check> {
         let mut out = Vec::new();
+        // A diverged trial never passes, whatever it expects: its figures mean nothing.
+        if o.diverged {
+            out.push(Check {
+                name: "physics".into(),
+                expected: "finite".into(),
+                actual: "diverged".into(),
+                pass: false,
+            });
+        }
         // Held is always checked: a scenario that does not say otherwise expects the grasp
         // to hold.
         let h = self.held.unwrap_or(true);
@@ -877,16 +847,11 @@ impl Scenario {
         self.perturbations.iter().map(|p| p.start()).collect()
     }
 
-    pub(super) fn validate(&self, text: &str, path: &Path) -> Result<(), ScenarioError> {
-        let err = |keys: &[&str], msg: String| {
-            let (line, col) = locate(text, keys);
-            Err(ScenarioError::At {
-                path: path.to_path_buf(),
-                line,
-                col,
-                msg: format!("{}: {msg}", keys.join(".")),
-            })
-        };
+    /// Checks every value against its plausible range (see [`crate::validate::limits`]);
+    /// the error names the key path. Names the hand must know are checked by
+    /// `check_against_hand`.
+    pub fn validate(&self) -> Result<(), FieldError> {
+        let err = |keys: &[&str], msg: String| Err(FieldError::at(keys, msg));
         let pos = |v: f64| v.is_finite() && v > 0.0;
         let nonneg = |v: f64| v.is_finite() && v >= 0.0;
         if !pos(self.duration) || self.duration > 3600.0 {
@@ -1057,25 +1022,12 @@ impl Scenario {
                 );
             }
         }
-        if let Err(e) = self.sensor.model().validate() {
-            let field = e.split(':').next().unwrap_or("").to_string();
-            return err(&["sensor", &field], e);
-        }
+        self.sensor
+            .model()
+            .validate()
+            .map_err(|e| e.under("sensor"))?;
         let c = &self.controller;
-        if !CONTROLLER_NAMES.contains(&c.name.as_str()) {
-            return err(
-                &["controller", "name"],
-                format!(
-                    "unknown controller '{}' (expected one of {})",
-                    c.name,
-                    CONTROLLER_NAMES.join(", ")
-                ),
-            );
-        }
-        if let Err(e) = c.config().validate() {
-            let field = e.split(':').next().unwrap_or("").to_string();
-            return err(&["controller", &field], e);
-        }
+        c.config().validate().map_err(|e| e.under("controller"))?;
         if let Some(mu) = c.mu
             && !pos(mu)
         {
@@ -1323,9 +1275,6 @@ impl Scenario {
                 return err(&["expect", k], format!("expected a value >= 0, got {v}"));
             }
         }
-        if self.montecarlo.is_some() {
-            super::Sampler::new(self, text, path)?;
-        }
         Ok(())
     }
 
@@ -1371,6 +1320,20 @@ impl Scenario {
                 ),
             );
         }
+        for (i, p) in self.perturbations.iter().enumerate() {
+            if let PerturbationSpec::SensorFault { pad: Some(n), .. } = p
+                && !hand.pads.iter().any(|q| &q.name == n)
+            {
+                let names: Vec<&str> = hand.pads.iter().map(|q| q.name.as_str()).collect();
+                return err(
+                    &["perturbations", &i.to_string(), "pad"],
+                    format!(
+                        "no pad '{n}' on this hand (expected one of: {})",
+                        names.join(", ")
+                    ),
+                );
+            }
+        }
         if let Some(j) = &self.grasp.joints {
             for k in j.keys() {
                 if hand.joint_index(k).is_none() {
@@ -1403,22 +1366,23 @@ impl Scenario {
     }
 
     /// The object as the simulator takes it.
-    pub fn object(&self) -> Result<ObjectSpec, String> {
-        to_object(&self.object)
+    pub fn object(&self) -> Result<ObjectSpec, FieldError> {
+        to_object(&self.object).map_err(|e| e.under("object"))
     }
 
     /// The object as the grasp was planned for: its nominal pose (no `pose_error`) and
     /// size (`scale` 1).
-    pub fn planned_object(&self) -> Result<ObjectSpec, String> {
+    pub fn planned_object(&self) -> Result<ObjectSpec, FieldError> {
         let mut nominal = self.object.clone();
         nominal.pose_error = PoseSpec::default();
         nominal.scale = 1.0;
-        to_object(&nominal)
+        to_object(&nominal).map_err(|e| e.under("object"))
     }
 }
 
-/// An `[object]` table as the simulator takes it (meshes are loaded here).
-pub fn to_object(o: &ObjectSpecToml) -> Result<ObjectSpec, String> {
+/// An `[object]` table as the simulator takes it (meshes are loaded here; a mesh that
+/// cannot be read is an error at `shape.file`).
+pub fn to_object(o: &ObjectSpecToml) -> Result<ObjectSpec, FieldError> {
     {
         let k = o.scale;
         let shape = match &o.shape {
@@ -1440,12 +1404,15 @@ pub fn to_object(o: &ObjectSpecToml) -> Result<ObjectSpec, String> {
                 convex,
             } => {
                 let sc = Vector3::from(*scale) * k;
+                let bad =
+                    |e: String| FieldError::new("shape.file", format!("{}: {e}", file.display()));
                 if *convex {
                     ObjectShape::ConvexMesh {
-                        points: crate::model::load_convex_mesh(file, sc)?,
+                        points: crate::model::load_convex_mesh(file, sc).map_err(bad)?,
                     }
                 } else {
-                    let (vertices, triangles) = crate::model::load_trimesh(file, sc)?;
+                    let (vertices, triangles) =
+                        crate::model::load_trimesh(file, sc).map_err(bad)?;
                     ObjectShape::TriMesh {
                         vertices,
                         triangles,
@@ -1465,20 +1432,20 @@ pub fn to_object(o: &ObjectSpecToml) -> Result<ObjectSpec, String> {
 
 impl Scenario {
     /// The grasp setup: placement, object and grasp targets.
-    pub fn setup(&self, hand: &HandModel) -> Result<GraspSetup, String> {
+    pub fn setup(&self, hand: &HandModel) -> Result<GraspSetup, FieldError> {
         let mut q = hand.poses["open"].clone();
         if let Some(p) = &self.grasp.pose {
             q = hand
                 .poses
                 .get(p)
-                .ok_or_else(|| format!("no pose '{p}'"))?
+                .ok_or_else(|| FieldError::at(&["grasp", "pose"], format!("no pose '{p}'")))?
                 .clone();
         }
         if let Some(j) = &self.grasp.joints {
             for (k, v) in j {
-                let i = hand
-                    .joint_index(k)
-                    .ok_or_else(|| format!("no joint '{k}'"))?;
+                let i = hand.joint_index(k).ok_or_else(|| {
+                    FieldError::at(&["grasp", "joints", k], format!("no joint '{k}'"))
+                })?;
                 q[i] = hand.joints[i].clamp(*v);
             }
         }
@@ -1487,10 +1454,9 @@ impl Scenario {
             Some(names) => names
                 .iter()
                 .map(|n| {
-                    hand.pads
-                        .iter()
-                        .position(|p| &p.name == n)
-                        .ok_or_else(|| format!("no pad '{n}'"))
+                    hand.pads.iter().position(|p| &p.name == n).ok_or_else(|| {
+                        FieldError::at(&["grasp", "squeeze_pads"], format!("no pad '{n}'"))
+                    })
                 })
                 .collect::<Result<_, _>>()?,
         };
@@ -1499,7 +1465,9 @@ impl Scenario {
                 toward: hand
                     .poses
                     .get(name)
-                    .ok_or_else(|| format!("no pose '{name}'"))?
+                    .ok_or_else(|| {
+                        FieldError::at(&["grasp", "close_toward"], format!("no pose '{name}'"))
+                    })?
                     .clone(),
                 squeeze: self.grasp.squeeze,
                 pads: pads.clone(),
@@ -1524,7 +1492,7 @@ impl Scenario {
     }
 
     /// The trial settings (`hand` resolves pad names); errors when a mesh cannot be read.
-    pub fn trial(&self, hand: &HandModel) -> Result<TrialConfig, String> {
+    pub fn trial(&self, hand: &HandModel) -> Result<TrialConfig, FieldError> {
         // A sensor fault names its pad: a name the hand does not have is an error (it used
         // to resolve to "every pad").
         for (i, p) in self.perturbations.iter().enumerate() {
@@ -1532,16 +1500,20 @@ impl Scenario {
                 && !hand.pads.iter().any(|q| &q.name == n)
             {
                 let names: Vec<&str> = hand.pads.iter().map(|q| q.name.as_str()).collect();
-                return Err(format!(
-                    "perturbations[{i}].pad: no pad '{n}' on this hand (expected one of: {})",
-                    names.join(", ")
+                return Err(FieldError::at(
+                    &["perturbations", &i.to_string(), "pad"],
+                    format!(
+                        "no pad '{n}' on this hand (expected one of: {})",
+                        names.join(", ")
+                    ),
                 ));
             }
         }
         let extra_objects = self
             .extra_objects
             .iter()
-            .map(to_object)
+            .enumerate()
+            .map(|(i, o)| to_object(o).map_err(|e| e.under(&format!("extra_objects.{i}"))))
             .collect::<Result<Vec<_>, _>>()?;
         let w = &self.world;
         let mut estimator = EstimatorConfig::default();

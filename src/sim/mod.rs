@@ -118,13 +118,8 @@ impl Default for HandPlacement {
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum SimError {
     /// A configuration value is out of range.
-    #[error("invalid world setting {field}: {msg}")]
-    Config {
-        /// The field.
-        field: &'static str,
-        /// What was expected.
-        msg: String,
-    },
+    #[error("invalid setting {0}")]
+    Config(crate::validate::FieldError),
     /// A command carried NaN or infinity.
     #[error("non-finite {what}")]
     NonFinite {
@@ -236,50 +231,40 @@ pub struct World {
     steps: u64,
 }
 
-fn positive(v: f64, field: &'static str) -> Result<(), SimError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err(SimError::Config {
-            field,
-            msg: format!("expected a finite value > 0, got {v}"),
-        })
-    }
-}
-
 impl WorldConfig {
     /// Checks every value.
     pub fn validate(&self) -> Result<(), SimError> {
+        let positive = |v, k| crate::validate::positive(v, k).map_err(SimError::Config);
         positive(self.dt, "dt")?;
         positive(self.length_unit, "length_unit")?;
         if !(self.hand_friction.is_finite() && self.hand_friction >= 0.0) {
-            return Err(SimError::Config {
-                field: "hand_friction",
-                msg: format!("expected a finite value >= 0, got {}", self.hand_friction),
-            });
+            return Err(SimError::Config(crate::validate::FieldError::new(
+                "hand_friction",
+                format!("expected a finite value >= 0, got {}", self.hand_friction),
+            )));
         }
         if !self.gravity.iter().all(|g| g.is_finite()) {
             return Err(SimError::NonFinite { what: "gravity" });
         }
         if self.solver_iterations == 0 || self.solver_iterations > 1000 {
-            return Err(SimError::Config {
-                field: "solver_iterations",
-                msg: format!("expected 1..=1000, got {}", self.solver_iterations),
-            });
+            return Err(SimError::Config(crate::validate::FieldError::new(
+                "solver_iterations",
+                format!("expected 1..=1000, got {}", self.solver_iterations),
+            )));
         }
         if self.pgs_iterations == 0 || self.pgs_iterations > 1000 {
-            return Err(SimError::Config {
-                field: "pgs_iterations",
-                msg: format!("expected 1..=1000, got {}", self.pgs_iterations),
-            });
+            return Err(SimError::Config(crate::validate::FieldError::new(
+                "pgs_iterations",
+                format!("expected 1..=1000, got {}", self.pgs_iterations),
+            )));
         }
         if let Some(g) = &self.ground
             && !(g.height.is_finite() && g.friction.is_finite() && g.friction >= 0.0)
         {
-            return Err(SimError::Config {
-                field: "ground",
-                msg: "expected a finite height and friction >= 0".into(),
-            });
+            return Err(SimError::Config(crate::validate::FieldError::new(
+                "ground",
+                "expected a finite height and friction >= 0",
+            )));
         }
         Ok(())
     }
@@ -753,10 +738,10 @@ impl World {
     /// error for a fixed palm).
     pub fn set_palm_target(&mut self, pose: Isometry3<f64>) -> Result<(), SimError> {
         if self.hand.wrist.is_none() {
-            return Err(SimError::Config {
-                field: "palm",
-                msg: "the palm is fixed; build the world with HandPlacement::driven".into(),
-            });
+            return Err(SimError::Config(crate::validate::FieldError::new(
+                "palm",
+                "the palm is fixed; build the world with HandPlacement::driven",
+            )));
         }
         if !pose.translation.vector.iter().all(|v| v.is_finite())
             || !pose.rotation.coords.iter().all(|v| v.is_finite())
@@ -810,10 +795,10 @@ impl World {
         let rb = &mut self.pw.bodies[self.objects[object].0];
         let current = rb.mass() as f64;
         if current + extra <= 0.0 {
-            return Err(SimError::Config {
-                field: "payload",
-                msg: format!("object mass would become {} kg", current + extra),
-            });
+            return Err(SimError::Config(crate::validate::FieldError::new(
+                "payload",
+                format!("object mass would become {} kg", current + extra),
+            )));
         }
         let scale = ((current + extra) / current) as f32;
         // Scale the collider density: keeps the inertia consistent with a uniform solid.
@@ -853,10 +838,10 @@ impl World {
     /// Sets an object's friction coefficient.
     pub fn set_object_friction(&mut self, object: usize, mu: f64) -> Result<(), SimError> {
         if !(mu.is_finite() && mu >= 0.0) {
-            return Err(SimError::Config {
-                field: "friction",
-                msg: format!("expected a finite value >= 0, got {mu}"),
-            });
+            return Err(SimError::Config(crate::validate::FieldError::new(
+                "friction",
+                format!("expected a finite value >= 0, got {mu}"),
+            )));
         }
         let ch = self.objects[object].1;
         let _rapier = crate::probe::Dependency::enter();
@@ -907,11 +892,17 @@ impl World {
 
     /// Largest joint-limit violation, rad (0 when all joints are within limits).
     pub fn max_limit_violation(&self) -> f64 {
-        let q = self.joint_positions();
-        q.iter()
-            .enumerate()
-            .map(|(j, v)| (self.lower[j] - v).max(v - self.upper[j]).max(0.0))
-            .fold(0.0, f64::max)
+        let mut worst: f64 = 0.0;
+        for (j, h) in self.hand.joints.iter().enumerate() {
+            let (mb, link) = self.pw.multibody_joints.get(*h).expect("joint");
+            let c = mb.link(link).expect("link").joint.coords();
+            let v = match self.joint_kinds[j] {
+                JointKind::Revolute => c[3] as f64,
+                JointKind::Prismatic => c[0] as f64,
+            };
+            worst = worst.max((self.lower[j] - v).max(v - self.upper[j]).max(0.0));
+        }
+        worst
     }
 }
 

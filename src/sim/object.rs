@@ -176,10 +176,9 @@ impl ObjectSpec {
     /// Checks every value.
     pub fn validate(&self) -> Result<(), SimError> {
         let bad = |msg: String| {
-            Err(SimError::Config {
-                field: "object",
-                msg,
-            })
+            Err(SimError::Config(crate::validate::FieldError::new(
+                "object", msg,
+            )))
         };
         if !(self.mass.is_finite() && self.mass > 0.0) {
             return bad(format!("mass must be finite and > 0 kg, got {}", self.mass));

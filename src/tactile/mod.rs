@@ -35,7 +35,11 @@ pub struct TactileSystem {
 impl TactileSystem {
     /// One sensor per pad of `hand`, all with `model`; pad `i` draws from the stream
     /// [`pad_seed`]`(seed, i)`.
-    pub fn new(hand: &HandModel, model: &SensorModel, seed: u64) -> Result<Self, String> {
+    pub fn new(
+        hand: &HandModel,
+        model: &SensorModel,
+        seed: u64,
+    ) -> Result<Self, crate::validate::FieldError> {
         Self::with_models(hand, &vec![model.clone(); hand.pads.len()], seed)
     }
 
@@ -44,18 +48,22 @@ impl TactileSystem {
         hand: &HandModel,
         models: &[SensorModel],
         seed: u64,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, crate::validate::FieldError> {
         let synth = Synthesizer::new(hand);
         if models.len() != synth.pads.len() {
-            return Err(format!(
-                "expected {} sensor models, got {}",
-                synth.pads.len(),
-                models.len()
+            return Err(crate::validate::FieldError::new(
+                "models",
+                format!(
+                    "expected {} sensor models, got {}",
+                    synth.pads.len(),
+                    models.len()
+                ),
             ));
         }
         let mut sensors = Vec::new();
         for (i, (p, m)) in synth.pads.iter().zip(models).enumerate() {
-            m.validate().map_err(|e| format!("pad '{}': {e}", p.name))?;
+            m.validate()
+                .map_err(|e| e.under(&format!("pads.{}", p.name)))?;
             sensors.push(PadSensor::new(
                 m,
                 p.layout.rows,

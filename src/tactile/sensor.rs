@@ -7,6 +7,7 @@
 //! chain applies to each shear component of 3-axis pads (ADC range symmetric).
 
 use super::PadMap;
+use crate::validate::FieldError;
 
 /// What a pad's sensor reports: the corrupted map. Only a [`PadSensor`] (or recorded data,
 /// through [`Reading::from_recorded`]) makes one, so the estimators cannot be handed the
@@ -103,53 +104,24 @@ impl Default for SensorModel {
 
 impl SensorModel {
     /// Checks every value; the message names the field.
-    pub fn validate(&self) -> Result<(), String> {
-        let nonneg = |v: f64, f: &str| {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(format!("{f}: expected a finite value >= 0, got {v}"))
-            }
+    pub fn validate(&self) -> Result<(), FieldError> {
+        use crate::validate::{
+            count_within, non_negative as nonneg, positive, unit_interval, within,
         };
         nonneg(self.gain_std, "gain_std")?;
         nonneg(self.noise_std, "noise_std")?;
         nonneg(self.drift_std, "drift_std")?;
         nonneg(self.lag_tau, "lag_tau")?;
         nonneg(self.stuck_value, "stuck_value")?;
-        if !(0.0..=0.25).contains(&self.crosstalk) {
-            return Err(format!(
-                "crosstalk: expected 0..=0.25, got {}",
-                self.crosstalk
-            ));
+        within(self.crosstalk, 0.0, 0.25, "crosstalk", "a fraction", "")?;
+        unit_interval(self.dead_fraction, "dead_fraction")?;
+        unit_interval(self.stuck_fraction, "stuck_fraction")?;
+        positive(self.full_scale, "full_scale")?;
+        if let Some(b) = self.adc_bits {
+            count_within(b, 1, 32, "adc_bits")?;
         }
-        for (f, v) in [
-            ("dead_fraction", self.dead_fraction),
-            ("stuck_fraction", self.stuck_fraction),
-        ] {
-            if !(0.0..=1.0).contains(&v) {
-                return Err(format!("{f}: expected 0..=1, got {v}"));
-            }
-        }
-        if !(self.full_scale.is_finite() && self.full_scale > 0.0) {
-            return Err(format!(
-                "full_scale: expected a finite value > 0, got {}",
-                self.full_scale
-            ));
-        }
-        if let Some(b) = self.adc_bits
-            && !(1..=32).contains(&b)
-        {
-            return Err(format!("adc_bits: expected 1..=32, got {b}"));
-        }
-        if self.rate_divisor == 0 {
-            return Err("rate_divisor: expected >= 1".into());
-        }
-        if self.latency > 10_000 {
-            return Err(format!(
-                "latency: expected <= 10000 samples, got {}",
-                self.latency
-            ));
-        }
+        count_within(self.rate_divisor, 1, 10_000, "rate_divisor")?;
+        count_within(self.latency, 0, 10_000, "latency")?;
         Ok(())
     }
 }
