@@ -32,4 +32,5 @@ pub mod runner;
 pub mod scenario;
 pub mod sim;
 pub mod tactile;
+pub mod timeline;
 pub mod validate;

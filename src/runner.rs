@@ -15,140 +15,12 @@ use crate::outcome::{EndState, GraspOutcome, OutcomeConfig, SlipTracker};
 use crate::refine::{ControlInput, ControlStatus, Controller, GraspPlan};
 use crate::sim::{GroundTruth, SimError, StepStatus, World, WorldConfig};
 use crate::tactile::{SensorModel, TactileSystem};
+pub use crate::timeline::Perturbation;
+use crate::timeline::Timeline;
 use nalgebra::{DVector, Vector3};
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
-
-/// A change of the world at a time of the main phase (t = 0 when the plan is recorded).
-#[derive(Clone, Debug, PartialEq)]
-pub enum Perturbation {
-    /// Adds `mass` kg to the object at `time` s.
-    Payload {
-        /// When, s.
-        time: f64,
-        /// Added mass, kg.
-        mass: f64,
-    },
-    /// A force (N, world frame) on the object's centre of mass during `[start, end)` s.
-    Force {
-        /// Start, s.
-        start: f64,
-        /// End, s.
-        end: f64,
-        /// Force, N.
-        force: Vector3<f64>,
-    },
-    /// Sets the object's friction coefficient at `time` s.
-    Friction {
-        /// When, s.
-        time: f64,
-        /// New coefficient.
-        mu: f64,
-    },
-    /// A torque (N·m, world frame) on the object during `[start, end)` s.
-    Torque {
-        /// Start, s.
-        start: f64,
-        /// End, s.
-        end: f64,
-        /// Torque, N·m.
-        torque: Vector3<f64>,
-    },
-    /// An impulse (N·s, world frame) at the object's centre of mass, delivered over the one
-    /// physics step at `time`.
-    Impulse {
-        /// When, s.
-        time: f64,
-        /// Impulse, N·s.
-        impulse: Vector3<f64>,
-    },
-    /// Wrist motion during `[start, end]`, relative to the palm pose at t = 0 (needs a
-    /// driven palm: [`crate::sim::HandPlacement::driven`]).
-    Wrist {
-        /// Start, s.
-        start: f64,
-        /// End, s.
-        end: f64,
-        /// The motion.
-        motion: WristMotion,
-    },
-    /// From `time` on, pad `pad`'s sensor (every pad when `None`) loses `fraction` of its
-    /// taxels (dead) and/or changes its noise to `noise_std` Pa.
-    SensorFault {
-        /// When, s.
-        time: f64,
-        /// Which pad (`None`: all).
-        pad: Option<usize>,
-        /// Fraction of taxels that die (0 for none).
-        dead_fraction: f64,
-        /// New noise level, Pa (`None`: unchanged).
-        noise_std: Option<f64>,
-        /// New latency, samples (`None`: unchanged).
-        latency: Option<usize>,
-    },
-}
-
-/// A wrist trajectory (world frame), applied as an offset to the palm pose at t = 0.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum WristMotion {
-    /// Rise by `height` m with a smooth (cosine) profile, then stay.
-    Lift {
-        /// Height, m.
-        height: f64,
-    },
-    /// Oscillate along `axis` (unit, world) with `amplitude` m at `frequency` Hz.
-    Shake {
-        /// Direction.
-        axis: Vector3<f64>,
-        /// Amplitude, m.
-        amplitude: f64,
-        /// Frequency, Hz.
-        frequency: f64,
-    },
-    /// Turn about the palm origin by the rotation `rpy` (rad), smoothly, then stay.
-    Rotate {
-        /// Roll, pitch, yaw, rad.
-        rpy: Vector3<f64>,
-    },
-}
-
-impl WristMotion {
-    /// The palm offset at fraction `s` of the motion (`s` in [0, 1]; beyond: held) and
-    /// time `t` since its start.
-    fn offset(&self, s: f64, t: f64) -> (Vector3<f64>, nalgebra::UnitQuaternion<f64>) {
-        let smooth = 0.5 * (1.0 - (std::f64::consts::PI * s.clamp(0.0, 1.0)).cos());
-        match *self {
-            WristMotion::Lift { height } => (
-                Vector3::z() * height * smooth,
-                nalgebra::UnitQuaternion::identity(),
-            ),
-            WristMotion::Shake {
-                axis,
-                amplitude,
-                frequency,
-            } => {
-                let a = if s <= 1.0 {
-                    amplitude * (2.0 * std::f64::consts::PI * frequency * t).sin()
-                } else {
-                    0.0
-                };
-                (
-                    axis.try_normalize(1e-12).unwrap_or(Vector3::x()) * a,
-                    nalgebra::UnitQuaternion::identity(),
-                )
-            }
-            WristMotion::Rotate { rpy } => (
-                Vector3::zeros(),
-                nalgebra::UnitQuaternion::from_euler_angles(
-                    rpy.x * smooth,
-                    rpy.y * smooth,
-                    rpy.z * smooth,
-                ),
-            ),
-        }
-    }
-}
 
 /// How long the minimum true margin must stay positive to count as recovered, s.
 pub const RECOVERY_HOLD: f64 = 0.2;
@@ -405,7 +277,7 @@ pub struct Trial<'a> {
     detector: SlipDetector,
     mean: Vec<ContactEstimate>,
     errors: Vec<EstimationError>,
-    applied: Vec<bool>,
+    timeline: Timeline,
     slip: Vec<SlipTracker>,
     pads0: Vec<Vector3<f64>>,
     finger_displacement: f64,
@@ -442,6 +314,7 @@ impl<'a> Trial<'a> {
         cfg: &'a TrialConfig,
         controller: &'a mut dyn Controller,
     ) -> Result<Trial<'a>, SimError> {
+        let timeline = Timeline::new(&cfg.perturbations, hand).map_err(SimError::Config)?;
         let mut tactile = TactileSystem::new(hand, &cfg.sensor, cfg.seed)
             .map_err(|e| SimError::Config(e.under("sensor")))?;
         cfg.estimator
@@ -565,20 +438,8 @@ impl<'a> Trial<'a> {
             .max()
             .unwrap_or(0);
         let n_ticks = (n_main / rate + 1) as usize;
-        let settle_windows = settled_windows(&cfg.perturbations);
-        let perturb_times: Vec<f64> = cfg
-            .perturbations
-            .iter()
-            .map(|p| match p {
-                Perturbation::Payload { time, .. }
-                | Perturbation::Friction { time, .. }
-                | Perturbation::Impulse { time, .. }
-                | Perturbation::SensorFault { time, .. } => *time,
-                Perturbation::Force { start, .. }
-                | Perturbation::Torque { start, .. }
-                | Perturbation::Wrist { start, .. } => *start,
-            })
-            .collect();
+        let settle_windows = timeline.settled_windows(SETTLE_AFTER);
+        let perturb_times = timeline.starts();
         Ok(Trial {
             hand,
             cfg,
@@ -603,7 +464,7 @@ impl<'a> Trial<'a> {
             detector: SlipDetector::new(cfg.slip_detector, pads),
             mean: vec![ContactEstimate::default(); pads],
             errors: vec![EstimationError::default(); pads],
-            applied: vec![false; cfg.perturbations.len()],
+            timeline,
             slip: vec![SlipTracker::default(); pads],
             pads0,
             finger_displacement: 0.0,
@@ -659,78 +520,8 @@ impl<'a> Trial<'a> {
         self.i += 1;
         let world = &mut self.world;
         let obj = self.obj;
-        // Timeline.
-        let mut force = Vector3::zeros();
-        let mut torque = Vector3::zeros();
-        let mut palm_target = self.palm0;
-        for (k, p) in self.cfg.perturbations.iter().enumerate() {
-            let applied = &mut self.applied[k];
-            match p {
-                Perturbation::Payload { time, mass } if !*applied && t >= *time => {
-                    world.add_object_mass(obj, *mass)?;
-                    *applied = true;
-                }
-                Perturbation::Friction { time, mu } if !*applied && t >= *time => {
-                    world.set_object_friction(obj, *mu)?;
-                    *applied = true;
-                }
-                Perturbation::Force {
-                    start,
-                    end,
-                    force: f,
-                } if t >= *start && t < *end => force += f,
-                Perturbation::Torque {
-                    start,
-                    end,
-                    torque: m,
-                } if t >= *start && t < *end => torque += m,
-                Perturbation::Impulse { time, impulse } if !*applied && t >= *time => {
-                    force += impulse / dt;
-                    *applied = true;
-                }
-                Perturbation::Wrist { start, end, motion } if t >= *start => {
-                    let s = (t - start) / (end - start).max(dt);
-                    let (dp, dr) = motion.offset(s, t - start);
-                    palm_target = nalgebra::Isometry3::from_parts(
-                        nalgebra::Translation3::from(palm_target.translation.vector + dp),
-                        dr * palm_target.rotation,
-                    );
-                }
-                Perturbation::SensorFault {
-                    time,
-                    pad,
-                    dead_fraction,
-                    noise_std,
-                    latency,
-                } if !*applied && t >= *time => {
-                    let npads = self.hand.pads.len();
-                    let hit = match pad {
-                        Some(p) => *p..(*p + 1).min(npads),
-                        None => 0..npads,
-                    };
-                    for p in hit {
-                        let s = self.tactile.sensor_mut(p);
-                        let n = s.len();
-                        // Deterministic choice, spread over the grid.
-                        let count = (dead_fraction.clamp(0.0, 1.0) * n as f64).round() as usize;
-                        let dead: Vec<usize> = (0..count).map(|i| (i * n) / count.max(1)).collect();
-                        s.kill_taxels(&dead);
-                        if let Some(sd) = noise_std {
-                            s.set_noise_std(*sd);
-                        }
-                        if let Some(l) = latency {
-                            s.set_latency(*l);
-                        }
-                    }
-                    *applied = true;
-                }
-                _ => {}
-            }
-        }
-        world.set_object_external_wrench(obj, force, torque);
-        if world.is_palm_driven() {
-            world.set_palm_target(palm_target)?;
-        }
+        self.timeline
+            .apply(t, dt, &self.palm0, world, obj, &mut self.tactile)?;
         let t0 = Instant::now();
         let status = world.step();
         let t1 = Instant::now();
@@ -967,37 +758,6 @@ impl<'a> Trial<'a> {
                 .collect(),
         }
     }
-}
-
-/// The settled windows of a timeline: from [`SETTLE_AFTER`] after the end of every
-/// perturbation begun so far to the start of the next one, the last one open-ended.
-fn settled_windows(perturbations: &[Perturbation]) -> Vec<(f64, f64)> {
-    let mut spans: Vec<(f64, f64)> = perturbations
-        .iter()
-        .map(|p| match p {
-            Perturbation::Payload { time, .. }
-            | Perturbation::Friction { time, .. }
-            | Perturbation::Impulse { time, .. }
-            | Perturbation::SensorFault { time, .. } => (*time, *time),
-            Perturbation::Force { start, end, .. }
-            | Perturbation::Torque { start, end, .. }
-            | Perturbation::Wrist { start, end, .. } => (*start, *end),
-        })
-        .collect();
-    spans.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let mut out = Vec::new();
-    let mut ended = 0.0_f64;
-    for (i, (_, end)) in spans.iter().enumerate() {
-        ended = ended.max(*end);
-        let next = spans.get(i + 1).map_or(f64::INFINITY, |s| s.0);
-        if ended + SETTLE_AFTER < next {
-            out.push((ended + SETTLE_AFTER, next));
-        }
-    }
-    if spans.is_empty() {
-        out.push((SETTLE_AFTER, f64::INFINITY));
-    }
-    out
 }
 
 /// Every pad origin in the palm frame, m.

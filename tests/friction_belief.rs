@@ -25,7 +25,10 @@ fn staircase(prior: f64, mu: f64) -> TrialOutcome {
             .map(|k| Perturbation::Force {
                 start: 0.2 + 0.1 * k as f64,
                 end: 5.0,
-                force: nalgebra::Vector3::new(0.0, 0.0, -0.05),
+                force: Some([0.0, 0.0, -0.05]),
+                magnitude: None,
+                azimuth: None,
+                elevation: None,
             })
             .collect(),
         ..Default::default()

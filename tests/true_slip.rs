@@ -91,7 +91,7 @@ fn a_cube_resting_on_a_still_pad_does_not_slide() {
 fn solver_compliance_under_a_wrist_shake_is_not_counted_as_slip() {
     use tactile_grasp::grasp::GraspSetup;
     use tactile_grasp::refine::{ControllerConfig, ControllerKind};
-    use tactile_grasp::runner::{Perturbation, TrialConfig, WristMotion, run_trial};
+    use tactile_grasp::runner::{Perturbation, TrialConfig, run_trial};
     let hand = HandModel::load("assets/hands/four_finger/hand.toml").unwrap();
     let mut setup = GraspSetup::four_finger_cube(&hand).unwrap();
     setup.placement.driven = true;
@@ -100,14 +100,12 @@ fn solver_compliance_under_a_wrist_shake_is_not_counted_as_slip() {
     let run = |cone_tolerance: f64| {
         let mut cfg = TrialConfig {
             duration: 1.2,
-            perturbations: vec![Perturbation::Wrist {
+            perturbations: vec![Perturbation::Shake {
                 start: 0.1,
                 end: 1.1,
-                motion: WristMotion::Shake {
-                    axis: Vector3::z(),
-                    amplitude: 0.008,
-                    frequency: 4.0,
-                },
+                axis: [0.0, 0.0, 1.0],
+                amplitude: 0.008,
+                frequency: 4.0,
             }],
             ..Default::default()
         };

@@ -5,9 +5,10 @@ use crate::estimate::EstimatorConfig;
 use crate::grasp::{GraspSetup, HoldTest};
 use crate::model::HandModel;
 use crate::refine::{ControllerConfig, ControllerKind};
-use crate::runner::{Perturbation, TrialConfig, TrialOutcome, WristMotion};
+use crate::runner::{TrialConfig, TrialOutcome};
 use crate::sim::{HandPlacement, ObjectShape, ObjectSpec, WorldConfig};
 use crate::tactile::SensorModel;
+use crate::timeline::{Perturbation, Timeline};
 use crate::validate::FieldError;
 use nalgebra::{Isometry3, Vector3};
 use serde::{Deserialize, Serialize};
@@ -448,166 +449,6 @@ impl ControllerSpec {
     }
 }
 
-/// One `[[perturbations]]` entry.
-#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
-#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
-pub enum PerturbationSpec {
-    /// Adds `mass` kg to the object at `time` s.
-    Payload {
-        /// When, s.
-        time: f64,
-        /// Added mass, kg (may be negative, down to the object's mass).
-        mass: f64,
-    },
-    /// A force on the object's centre of mass during `[start, end)`: either `force` as a
-    /// vector, or `magnitude` with `azimuth` (and `elevation`), which is the form to sample
-    /// a direction from in a Monte Carlo study.
-    Force {
-        /// Start, s.
-        start: f64,
-        /// End, s.
-        end: f64,
-        /// Force, N, world frame (or give `magnitude`).
-        #[serde(default, skip_serializing_if = "Option::is_none")]
-        force: Option<[f64; 3]>,
-        /// Size of the force, N (instead of `force`).
-        #[serde(default, skip_serializing_if = "Option::is_none")]
-        magnitude: Option<f64>,
-        /// With `magnitude`: direction in the world x-y plane, rad from +x towards +y
-        /// (default 0).
-        #[serde(default, skip_serializing_if = "Option::is_none")]
-        azimuth: Option<f64>,
-        /// With `magnitude`: angle above the x-y plane, rad (default 0).
-        #[serde(default, skip_serializing_if = "Option::is_none")]
-        elevation: Option<f64>,
-    },
-    /// Sets the object's friction coefficient at `time`.
-    Friction {
-        /// When, s.
-        time: f64,
-        /// New coefficient.
-        mu: f64,
-    },
-    /// A torque on the object during `[start, end)`.
-    Torque {
-        /// Start, s.
-        start: f64,
-        /// End, s.
-        end: f64,
-        /// Torque, N·m, world frame.
-        torque: [f64; 3],
-    },
-    /// An impulse on the object at `time`, delivered over one physics step.
-    Impulse {
-        /// When, s.
-        time: f64,
-        /// Impulse, N·s, world frame.
-        impulse: [f64; 3],
-    },
-    /// Lift the wrist by `height` m over `[start, end]` (smooth profile), then stay.
-    Lift {
-        /// Start, s.
-        start: f64,
-        /// End, s.
-        end: f64,
-        /// Height, m.
-        height: f64,
-    },
-    /// Shake the wrist along `axis` with `amplitude` m at `frequency` Hz during `[start, end]`.
-    Shake {
-        /// Start, s.
-        start: f64,
-        /// End, s.
-        end: f64,
-        /// Direction (world).
-        axis: [f64; 3],
-        /// Amplitude, m.
-        amplitude: f64,
-        /// Frequency, Hz.
-        frequency: f64,
-    },
-    /// Turn the wrist about the palm origin by `rpy` rad over `[start, end]`, then stay.
-    Rotate {
-        /// Start, s.
-        start: f64,
-        /// End, s.
-        end: f64,
-        /// Roll, pitch, yaw, rad.
-        rpy: [f64; 3],
-    },
-    /// From `time` on: `dead_fraction` of a pad's taxels die and/or its noise becomes
-    /// `noise_std` Pa (`pad` by name; every pad when absent).
-    SensorFault {
-        /// When, s.
-        time: f64,
-        /// Pad name (absent: every pad).
-        pad: Option<String>,
-        /// Fraction of taxels that die (default 0).
-        #[serde(default)]
-        dead_fraction: f64,
-        /// New noise standard deviation, Pa (absent: unchanged).
-        noise_std: Option<f64>,
-        /// New latency, samples (absent: unchanged).
-        latency: Option<usize>,
-    },
-}
-
-impl PerturbationSpec {
-    /// When it starts, s.
-    pub fn start(&self) -> f64 {
-        match self {
-            PerturbationSpec::Payload { time, .. }
-            | PerturbationSpec::Friction { time, .. }
-            | PerturbationSpec::Impulse { time, .. }
-            | PerturbationSpec::SensorFault { time, .. } => *time,
-            PerturbationSpec::Force { start, .. }
-            | PerturbationSpec::Torque { start, .. }
-            | PerturbationSpec::Lift { start, .. }
-            | PerturbationSpec::Shake { start, .. }
-            | PerturbationSpec::Rotate { start, .. } => *start,
-        }
-    }
-
-    /// When it ends (= start for instantaneous ones), s.
-    pub fn end(&self) -> f64 {
-        match self {
-            PerturbationSpec::Force { end, .. }
-            | PerturbationSpec::Torque { end, .. }
-            | PerturbationSpec::Lift { end, .. }
-            | PerturbationSpec::Shake { end, .. }
-            | PerturbationSpec::Rotate { end, .. } => *end,
-            _ => self.start(),
-        }
-    }
-
-    /// For a force: the force vector, N (from `force`, or from `magnitude`, `azimuth`
-    /// and `elevation`).
-    pub fn force_vector(&self) -> Option<Vector3<f64>> {
-        match self {
-            PerturbationSpec::Force { force: Some(f), .. } => Some(Vector3::from(*f)),
-            PerturbationSpec::Force {
-                magnitude: Some(m),
-                azimuth,
-                elevation,
-                ..
-            } => {
-                let (az, el) = (azimuth.unwrap_or(0.0), elevation.unwrap_or(0.0));
-                Some(*m * Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin()))
-            }
-            _ => None,
-        }
-    }
-
-    fn is_wrist(&self) -> bool {
-        matches!(
-            self,
-            PerturbationSpec::Lift { .. }
-                | PerturbationSpec::Shake { .. }
-                | PerturbationSpec::Rotate { .. }
-        )
-    }
-}
-
 /// `[expect]`: what must hold for the scenario to pass (each optional).
 #[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
@@ -814,7 +655,7 @@ pub struct Scenario {
     pub controller: ControllerSpec,
     /// The timeline.
     #[serde(default)]
-    pub perturbations: Vec<PerturbationSpec>,
+    pub perturbations: Vec<Perturbation>,
     /// Pass/fail criteria.
     #[serde(default)]
     pub expect: ExpectSpec,
@@ -1037,174 +878,8 @@ impl Scenario {
             );
         }
         for (i, p) in self.perturbations.iter().enumerate() {
-            let idx = i.to_string();
-            let at = |k: &'static str| ["perturbations", idx.as_str(), k];
-            let (start, end) = (p.start(), p.end());
-            let start_key = if matches!(p.start(), _ if p.end() != p.start() || matches!(p, PerturbationSpec::Force { .. } | PerturbationSpec::Torque { .. } | PerturbationSpec::Lift { .. } | PerturbationSpec::Shake { .. } | PerturbationSpec::Rotate { .. }))
-            {
-                "start"
-            } else {
-                "time"
-            };
-            if !nonneg(start) || start >= self.duration {
-                return err(
-                    &at(start_key),
-                    format!(
-                        "expected a time in [0, duration = {}) s, got {start}",
-                        self.duration
-                    ),
-                );
-            }
-            if start_key == "start" && (!end.is_finite() || end <= start) {
-                return err(
-                    &at("end"),
-                    format!("expected an end after start = {start} s, got {end}"),
-                );
-            }
-            let finite3 = |v: &[f64; 3]| v.iter().all(|x| x.is_finite());
-            match p {
-                PerturbationSpec::Payload { mass, .. } => {
-                    if !mass.is_finite() || o.mass + mass <= 0.0 {
-                        return err(
-                            &at("mass"),
-                            format!("the object's mass would become {} kg", o.mass + mass),
-                        );
-                    }
-                }
-                PerturbationSpec::Force {
-                    force,
-                    magnitude,
-                    azimuth,
-                    elevation,
-                    ..
-                } => match (force, magnitude) {
-                    (Some(_), Some(_)) => {
-                        return err(
-                            &at("magnitude"),
-                            "give either `force` or `magnitude` (with azimuth, elevation), not both"
-                                .into(),
-                        );
-                    }
-                    (None, None) => {
-                        return err(
-                            &at("type"),
-                            "a force needs `force = [x, y, z]` or `magnitude` (N)".into(),
-                        );
-                    }
-                    (Some(f), None) => {
-                        if !finite3(f) {
-                            return err(&at("force"), "expected finite numbers".into());
-                        }
-                        if azimuth.is_some() || elevation.is_some() {
-                            return err(
-                                &at(if azimuth.is_some() {
-                                    "azimuth"
-                                } else {
-                                    "elevation"
-                                }),
-                                "azimuth and elevation go with `magnitude`, not `force`".into(),
-                            );
-                        }
-                    }
-                    (None, Some(m)) => {
-                        if !m.is_finite() {
-                            return err(
-                                &at("magnitude"),
-                                format!("expected a finite value, got {m}"),
-                            );
-                        }
-                        for (k, v) in [("azimuth", azimuth), ("elevation", elevation)] {
-                            if let Some(v) = v
-                                && !v.is_finite()
-                            {
-                                return err(&at(k), format!("expected a finite angle, got {v}"));
-                            }
-                        }
-                    }
-                },
-                PerturbationSpec::Torque { torque, .. } => {
-                    if !finite3(torque) {
-                        return err(&at("torque"), "expected finite numbers".into());
-                    }
-                }
-                PerturbationSpec::Impulse { impulse, .. } => {
-                    if !finite3(impulse) {
-                        return err(&at("impulse"), "expected finite numbers".into());
-                    }
-                }
-                PerturbationSpec::Friction { mu, .. } => {
-                    if !nonneg(*mu) {
-                        return err(
-                            &at("mu"),
-                            format!("expected a friction coefficient >= 0, got {mu}"),
-                        );
-                    }
-                }
-                PerturbationSpec::Lift { height, .. } => {
-                    if !height.is_finite() || height.abs() > 1.0 {
-                        return err(
-                            &at("height"),
-                            format!("expected a height within ±1 m, got {height}"),
-                        );
-                    }
-                }
-                PerturbationSpec::Shake {
-                    axis,
-                    amplitude,
-                    frequency,
-                    ..
-                } => {
-                    if !finite3(axis) || axis.iter().all(|v| *v == 0.0) {
-                        return err(&at("axis"), "expected a finite, non-zero direction".into());
-                    }
-                    if !nonneg(*amplitude) || *amplitude > 0.2 {
-                        return err(
-                            &at("amplitude"),
-                            format!("expected 0..=0.2 m, got {amplitude}"),
-                        );
-                    }
-                    if !pos(*frequency) || *frequency > 50.0 {
-                        return err(
-                            &at("frequency"),
-                            format!("expected (0, 50] Hz, got {frequency}"),
-                        );
-                    }
-                }
-                PerturbationSpec::Rotate { rpy, .. } => {
-                    if !finite3(rpy) {
-                        return err(&at("rpy"), "expected finite angles".into());
-                    }
-                }
-                PerturbationSpec::SensorFault {
-                    dead_fraction,
-                    noise_std,
-                    latency,
-                    ..
-                } => {
-                    if let Some(l) = latency
-                        && *l > 10_000
-                    {
-                        return err(
-                            &at("latency"),
-                            format!("expected at most 10000 samples, got {l}"),
-                        );
-                    }
-                    if !(0.0..=1.0).contains(dead_fraction) {
-                        return err(
-                            &at("dead_fraction"),
-                            format!("expected 0..=1, got {dead_fraction}"),
-                        );
-                    }
-                    if let Some(n) = noise_std
-                        && !nonneg(*n)
-                    {
-                        return err(
-                            &at("noise_std"),
-                            format!("expected a value >= 0 Pa, got {n}"),
-                        );
-                    }
-                }
-            }
+            p.validate(self.duration, o.mass)
+                .map_err(|e| e.under(&format!("perturbations.{i}")))?;
         }
         if !pos(o.scale) || o.scale > 10.0 {
             return err(
@@ -1320,19 +995,15 @@ impl Scenario {
                 ),
             );
         }
-        for (i, p) in self.perturbations.iter().enumerate() {
-            if let PerturbationSpec::SensorFault { pad: Some(n), .. } = p
-                && !hand.pads.iter().any(|q| &q.name == n)
-            {
-                let names: Vec<&str> = hand.pads.iter().map(|q| q.name.as_str()).collect();
-                return err(
-                    &["perturbations", &i.to_string(), "pad"],
-                    format!(
-                        "no pad '{n}' on this hand (expected one of: {})",
-                        names.join(", ")
-                    ),
-                );
-            }
+        // Pad names are resolved here, once, by the compiler the runner uses.
+        if let Err(e) = Timeline::new(&self.perturbations, hand) {
+            let (line, col) = locate(text, &e.keys());
+            return Err(ScenarioError::Field {
+                path: path.to_path_buf(),
+                line,
+                col,
+                source: e,
+            });
         }
         if let Some(j) = &self.grasp.joints {
             for k in j.keys() {
@@ -1491,24 +1162,10 @@ impl Scenario {
         })
     }
 
-    /// The trial settings (`hand` resolves pad names); errors when a mesh cannot be read.
+    /// The trial settings; errors when a mesh cannot be read or the timeline names a pad
+    /// `hand` does not have (a scenario that was not checked against its hand).
     pub fn trial(&self, hand: &HandModel) -> Result<TrialConfig, FieldError> {
-        // A sensor fault names its pad: a name the hand does not have is an error (it used
-        // to resolve to "every pad").
-        for (i, p) in self.perturbations.iter().enumerate() {
-            if let PerturbationSpec::SensorFault { pad: Some(n), .. } = p
-                && !hand.pads.iter().any(|q| &q.name == n)
-            {
-                let names: Vec<&str> = hand.pads.iter().map(|q| q.name.as_str()).collect();
-                return Err(FieldError::at(
-                    &["perturbations", &i.to_string(), "pad"],
-                    format!(
-                        "no pad '{n}' on this hand (expected one of: {})",
-                        names.join(", ")
-                    ),
-                ));
-            }
-        }
+        Timeline::new(&self.perturbations, hand)?;
         let extra_objects = self
             .extra_objects
             .iter()
@@ -1545,76 +1202,7 @@ impl Scenario {
                 hold_time: 0.0,
             },
             duration: self.duration,
-            perturbations: self
-                .perturbations
-                .iter()
-                .map(|p| match p {
-                    PerturbationSpec::Payload { time, mass } => Perturbation::Payload {
-                        time: *time,
-                        mass: *mass,
-                    },
-                    PerturbationSpec::Force { start, end, .. } => Perturbation::Force {
-                        start: *start,
-                        end: *end,
-                        force: p.force_vector().unwrap_or_default(),
-                    },
-                    PerturbationSpec::Friction { time, mu } => Perturbation::Friction {
-                        time: *time,
-                        mu: *mu,
-                    },
-                    PerturbationSpec::Torque { start, end, torque } => Perturbation::Torque {
-                        start: *start,
-                        end: *end,
-                        torque: Vector3::from(*torque),
-                    },
-                    PerturbationSpec::Impulse { time, impulse } => Perturbation::Impulse {
-                        time: *time,
-                        impulse: Vector3::from(*impulse),
-                    },
-                    PerturbationSpec::Lift { start, end, height } => Perturbation::Wrist {
-                        start: *start,
-                        end: *end,
-                        motion: WristMotion::Lift { height: *height },
-                    },
-                    PerturbationSpec::Shake {
-                        start,
-                        end,
-                        axis,
-                        amplitude,
-                        frequency,
-                    } => Perturbation::Wrist {
-                        start: *start,
-                        end: *end,
-                        motion: WristMotion::Shake {
-                            axis: Vector3::from(*axis),
-                            amplitude: *amplitude,
-                            frequency: *frequency,
-                        },
-                    },
-                    PerturbationSpec::Rotate { start, end, rpy } => Perturbation::Wrist {
-                        start: *start,
-                        end: *end,
-                        motion: WristMotion::Rotate {
-                            rpy: Vector3::from(*rpy),
-                        },
-                    },
-                    PerturbationSpec::SensorFault {
-                        time,
-                        pad,
-                        dead_fraction,
-                        noise_std,
-                        latency,
-                    } => Perturbation::SensorFault {
-                        time: *time,
-                        pad: pad
-                            .as_ref()
-                            .and_then(|n| hand.pads.iter().position(|p| &p.name == n)),
-                        dead_fraction: *dead_fraction,
-                        noise_std: *noise_std,
-                        latency: *latency,
-                    },
-                })
-                .collect(),
+            perturbations: self.perturbations.clone(),
             outcome: Default::default(),
             record_taxels: true,
             extra_objects,
