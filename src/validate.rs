@@ -57,7 +57,7 @@ pub fn positive(v: f64, key: &str) -> Result<(), FieldError> {
     } else {
         Err(FieldError::new(
             key,
-            format!("expected a finite value > 0, got {v}"),
+            format!("expected a finite value > 0, got {}", show(v)),
         ))
     }
 }
@@ -69,7 +69,7 @@ pub fn non_negative(v: f64, key: &str) -> Result<(), FieldError> {
     } else {
         Err(FieldError::new(
             key,
-            format!("expected a finite value >= 0, got {v}"),
+            format!("expected a finite value >= 0, got {}", show(v)),
         ))
     }
 }
@@ -109,7 +109,13 @@ pub fn within(
     } else {
         Err(FieldError::new(
             key,
-            format!("expected {what} in [{lo}, {hi}]{}, got {v}", space(unit)),
+            format!(
+                "expected {what} in [{}, {}]{}, got {}",
+                show(lo),
+                show(hi),
+                space(unit),
+                show(v)
+            ),
         ))
     }
 }
@@ -127,7 +133,12 @@ pub fn positive_up_to(
     } else {
         Err(FieldError::new(
             key,
-            format!("expected {what} in (0, {hi}]{}, got {v}", space(unit)),
+            format!(
+                "expected {what} in (0, {}]{}, got {}",
+                show(hi),
+                space(unit),
+                show(v)
+            ),
         ))
     }
 }
@@ -171,6 +182,16 @@ pub fn count_within<T: PartialOrd + Display + Copy>(
     }
 }
 
+/// A number for a message: plain when moderate, in exponent form when huge or tiny
+/// (`1e30`, not thirty-one digits).
+pub fn show(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && (v.abs() >= 1e6 || v.abs() < 1e-4) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
 fn space(unit: &str) -> String {
     if unit.is_empty() {
         String::new()
@@ -180,7 +201,7 @@ fn space(unit: &str) -> String {
 }
 
 fn show3(v: &[f64; 3]) -> String {
-    format!("[{}, {}, {}]", v[0], v[1], v[2])
+    format!("[{}, {}, {}]", show(v[0]), show(v[1]), show(v[2]))
 }
 
 /// The plausible range of each physical quantity a scenario, a hand or a URDF may give.

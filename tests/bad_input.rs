@@ -356,3 +356,107 @@ fn zero_effort_and_missing_limits_take_the_defaults_with_a_warning() {
         hand.warnings
     );
 }
+
+// Issue 14, part 7: what validates also runs.
+
+#[test]
+fn absurd_magnitudes_in_a_urdf_are_refused_with_the_element() {
+    let big_box = robot(&joint("j", "palm", "a", AXIS_LIMIT)).replace(
+        r#"<link name="a"><collision><geometry><box size="0.02 0.02 0.05"/>"#,
+        r#"<link name="a"><collision><geometry><box size="1e30 0.02 0.05"/>"#,
+    );
+    let e = load_err(&setup(&big_box, ""));
+    assert!(
+        e.contains("link 'a' <collision> #0 <geometry>") && e.contains("1e30"),
+        "{e}"
+    );
+    let far = robot(&joint("j", "palm", "a", AXIS_LIMIT)).replace(
+        r#"<origin xyz="0 0 0.05"/>"#,
+        r#"<origin xyz="0 1e30 0.05"/>"#,
+    );
+    let e = load_err(&setup(&far, ""));
+    assert!(
+        e.contains("joint 'j' <origin>") && e.contains("within ±10 m"),
+        "{e}"
+    );
+}
+
+#[test]
+fn an_inertia_that_violates_the_triangle_inequality_is_refused() {
+    let body = joint("j", "palm", "a", AXIS_LIMIT);
+    let urdf = robot(&body).replace(
+        r#"<link name="a">"#,
+        r#"<link name="a"><inertial><mass value="0.1"/><inertia ixx="1e-5" ixy="0" ixz="0" iyy="1e-5" iyz="0" izz="1e-4"/></inertial>"#,
+    );
+    let e = load_err(&setup(&urdf, ""));
+    assert!(
+        e.contains("link 'a' <inertial> <inertia>") && e.contains("triangle inequality"),
+        "{e}"
+    );
+    // On the boundary (a thin rod: 0 + I = I) it loads.
+    let ok = robot(&body).replace(
+        r#"<link name="a">"#,
+        r#"<link name="a"><inertial><mass value="0.1"/><inertia ixx="1e-5" ixy="0" ixz="0" iyy="1e-5" iyz="0" izz="2e-5"/></inertial>"#,
+    );
+    HandModel::load(setup(&ok, "").join("hand.toml")).unwrap();
+}
+
+#[test]
+fn a_mimic_naming_a_joint_that_does_not_exist_is_refused() {
+    let urdf = robot(&joint(
+        "j",
+        "palm",
+        "a",
+        &format!(r#"{AXIS_LIMIT}<mimic joint="nope" multiplier="1"/>"#),
+    ));
+    let e = load_err(&setup(&urdf, ""));
+    assert!(
+        e.contains("joint 'j' <mimic>") && e.contains("'nope'"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_truncated_urdf_says_it_ends_early() {
+    let full = robot(&joint("j", "palm", "a", AXIS_LIMIT));
+    let cut = &full[..full.len() / 2];
+    let e = load_err(&setup(cut, ""));
+    assert!(e.contains("ends before </robot>"), "{e}");
+}
+
+#[test]
+fn a_device_is_not_read_as_a_urdf_or_a_mesh() {
+    let dir = setup("", "");
+    std::fs::write(
+        dir.join("hand.toml"),
+        "urdf = \"/dev/zero\"\n[poses.open]\n",
+    )
+    .unwrap();
+    let e = load_err(&dir);
+    assert!(
+        e.contains("/dev/zero") && e.contains("not a regular file"),
+        "{e}"
+    );
+    // A mesh path that is a device is not a mesh file (never read).
+    let e = load_err(&setup(&mesh_hand("/dev/zero"), ""));
+    assert!(
+        e.contains("link 'b' <collision> #0") && e.contains("/dev/zero"),
+        "{e}"
+    );
+}
+
+#[test]
+fn links_without_collision_geometry_are_a_warning() {
+    let urdf = robot(&joint("j", "palm", "a", AXIS_LIMIT)).replace(
+        &format!(r#"<link name="a">{LINK_BOX}</link>"#),
+        r#"<link name="a"><inertial><mass value="0.1"/><inertia ixx="1e-5" ixy="0" ixz="0" iyy="1e-5" iyz="0" izz="1e-5"/></inertial></link>"#,
+    );
+    let hand = HandModel::load(setup(&urdf, "").join("hand.toml")).unwrap();
+    assert!(
+        hand.warnings
+            .iter()
+            .any(|w| w.contains("no <collision> geometry") && w.ends_with(": a")),
+        "{:?}",
+        hand.warnings
+    );
+}

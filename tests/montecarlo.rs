@@ -398,3 +398,32 @@ fn bad_flags_and_folders_get_one_line() {
         "{err}"
     );
 }
+
+#[test]
+fn a_field_sampled_twice_or_a_controller_listed_twice_is_bad_input() {
+    // perturbations[1].end and perturbations.1.end are the same field.
+    let e = bad_study(|t| {
+        t.replace(
+            "path = \"perturbations[1].start\"",
+            "path = \"perturbations[1].end\"",
+        )
+    });
+    assert!(
+        e.contains("montecarlo.params") && e.contains("sampled twice"),
+        "{e}"
+    );
+    let e = bad_study(|t| {
+        t.replace(
+            "controllers = [\"open-loop\", \"qp\"]",
+            "controllers = [\"qp\", \"qp\"]",
+        )
+    });
+    assert!(e.contains("listed twice"), "{e}");
+    let out = tmp();
+    let (code, _, err) = mc(&out, &["--controllers", "qp,qp"]);
+    let e = one_error(code, &err);
+    assert!(
+        e.contains("--controllers") && e.contains("listed twice"),
+        "{e}"
+    );
+}

@@ -387,3 +387,156 @@ fn a_sensor_fault_on_a_pad_the_hand_does_not_have_is_bad_input() {
     let (code, _, err) = tg(&["validate", good.to_str().unwrap()]);
     assert_eq!(code, 0, "{err}");
 }
+
+// Issue 14, part 7: bounds on every input, so that what validates also runs.
+
+#[test]
+fn absurd_magnitudes_and_run_lengths_are_bad_input_at_their_key() {
+    for (edit, key) in [
+        (
+            ("size = [0.05, 0.05, 0.05]", "size = [1e30, 0.05, 0.05]"),
+            "object.shape.size",
+        ),
+        (("mass = 0.1\n", "mass = 1e30\n"), "object.mass"),
+        (("mass = 0.2\n", "mass = 1e30\n"), "perturbations.0.mass"),
+        (("dt = 0.001", "dt = 1e-9"), "world.dt"),
+        (
+            ("solver_iterations = 1 ", "solver_iterations = 1000 "),
+            "world.solver_iterations",
+        ),
+        (
+            ("pgs_iterations = 4 ", "pgs_iterations = 1000 "),
+            "world.pgs_iterations",
+        ),
+        (
+            ("[world]\n", "[world]\ngravity = [0.0, 0.0, -1e30]\n"),
+            "world.gravity",
+        ),
+    ] {
+        let p = variant(|t| t.replacen(edit.0, edit.1, 1));
+        let e = bad(&p);
+        assert!(e.contains(key), "{edit:?}: {e}");
+    }
+    // A long trial at a small step exceeds the budget of physics steps.
+    let p = variant(|t| {
+        t.replace("duration = 2.0", "duration = 3600.0")
+            .replace("dt = 0.001", "dt = 0.0001")
+    });
+    let e = bad(&p);
+    assert!(e.contains("world.dt") && e.contains("budget"), "{e}");
+    // Forces, torques and impulses.
+    for (kind, body, key) in [
+        (
+            "force",
+            "start = 0.1\nend = 0.2\nforce = [1e30, 0.0, 0.0]",
+            "force",
+        ),
+        (
+            "impulse",
+            "time = 0.1\nimpulse = [0.0, 1e30, 0.0]",
+            "impulse",
+        ),
+        (
+            "torque",
+            "start = 0.1\nend = 0.2\ntorque = [0.0, 0.0, 1e30]",
+            "torque",
+        ),
+    ] {
+        let p = variant(|t| format!("{t}\n[[perturbations]]\ntype = \"{kind}\"\n{body}\n"));
+        let e = bad(&p);
+        assert!(
+            e.contains(&format!("perturbations.1.{key}")) && e.contains("1e30"),
+            "{e}"
+        );
+    }
+}
+
+#[test]
+fn grasp_joints_beyond_their_limits_are_bad_input() {
+    let p = variant(|t| t.replace("pose = \"pinch_cube50\"", "joints = { index_mcp = 40.0 }"));
+    let e = bad(&p);
+    assert!(
+        e.contains("grasp.joints.index_mcp") && e.contains("outside the joint limits"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_negative_seed_is_a_range_error_not_a_flag() {
+    let (code, _, err) = tg(&["scenario", "slip.toml", "--seed", "-1"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("--seed") && err.contains("0..=18446744073709551615"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_diverging_hand_is_reported_diverged_and_never_passes() {
+    let text = std::fs::read_to_string("scenarios/three_finger.toml")
+        .unwrap()
+        .replace(
+            "../assets/hands/three_finger/hand.toml",
+            &Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("tests/fixtures/diverging_hand/hand.toml")
+                .display()
+                .to_string(),
+        )
+        .replace("held = true", "held = false");
+    let dir = tmp();
+    let p = dir.join("d.toml");
+    std::fs::write(&p, text).unwrap();
+    let out = dir.join("run");
+    let (code, stdout, err) = tg(&[
+        "scenario",
+        p.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 1, "{stdout}{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(
+        stdout.contains("DIVERGED") && stdout.contains("[FAIL] physics"),
+        "{stdout}"
+    );
+    assert!(!stdout.contains("x real time"), "{stdout}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["passed"], false);
+    assert_eq!(s["outcome"]["diverged"], true);
+}
+
+#[test]
+fn ctrl_c_writes_what_ran_marked_incomplete() {
+    let p = variant(|t| t.replace("duration = 2.0", "duration = 600.0"));
+    let out = tmp().join("run");
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_tactile-grasp"))
+        .args([
+            "scenario",
+            p.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Let it reach the main phase (the closing phase is 1 s of simulated time).
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    // SAFETY: signalling our own child process.
+    unsafe {
+        libc::kill(child.id() as i32, libc::SIGINT);
+    }
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(err.contains("marked incomplete"), "{err}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["incomplete"], true);
+    let ticks = s["outcome"]["control_ticks"].as_u64().unwrap();
+    // Stopped early (a loaded machine may still have been closing the hand: 0 ticks).
+    assert!(ticks < 60_000, "{ticks}");
+    let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    assert_eq!(csv.lines().count() as u64, ticks + 1);
+}

@@ -1,95 +1,12 @@
 //! Issue 5: thousands of random mutations of the shipped scenarios never panic the parser
 //! or the validator; every error is one line that names the file.
 
+mod common;
+
+use common::mutate;
 use rand::{RngExt, SeedableRng, rngs::StdRng};
 use std::path::Path;
 use tactile_grasp::scenario::parse;
-
-fn mutate(text: &str, rng: &mut StdRng) -> String {
-    let mut t: Vec<char> = text.chars().collect();
-    let n = t.len().max(1);
-    match rng.random_range(0..6) {
-        0 => {
-            // Delete a span.
-            let i = rng.random_range(0..n);
-            let j = (i + rng.random_range(1..8)).min(t.len());
-            t.drain(i..j);
-        }
-        1 => {
-            // Insert a character from TOML's alphabet.
-            let alphabet: Vec<char> = "=[]{}\",.#-+0123456789eEabcxyz \n".chars().collect();
-            let i = rng.random_range(0..n);
-            t.insert(
-                i.min(t.len()),
-                alphabet[rng.random_range(0..alphabet.len())],
-            );
-        }
-        2 => {
-            // Replace a number with an extreme one.
-            let s: String = t.iter().collect();
-            let vals = [
-                "0",
-                "-1",
-                "1e308",
-                "-1e-300",
-                "nan",
-                "inf",
-                "-inf",
-                "99999999999999999999",
-                "0.0",
-                "3",
-            ];
-            let digits: Vec<usize> = s
-                .char_indices()
-                .filter(|(_, c)| c.is_ascii_digit())
-                .map(|(i, _)| i)
-                .collect();
-            if let Some(&i) = digits.get(rng.random_range(0..digits.len().max(1))) {
-                let end = s[i..]
-                    .find(|c: char| !(c.is_ascii_digit() || c == '.' || c == 'e' || c == '-'))
-                    .map_or(s.len(), |e| i + e);
-                return format!(
-                    "{}{}{}",
-                    &s[..i],
-                    vals[rng.random_range(0..vals.len())],
-                    &s[end..]
-                );
-            }
-        }
-        3 => {
-            // Duplicate a line.
-            let s: String = t.iter().collect();
-            let lines: Vec<&str> = s.lines().collect();
-            let k = rng.random_range(0..lines.len().max(1));
-            let mut out: Vec<&str> = lines.clone();
-            if let Some(l) = lines.get(k) {
-                out.insert(k, l);
-            }
-            return out.join("\n");
-        }
-        4 => {
-            // Swap two characters.
-            let (i, j) = (rng.random_range(0..n), rng.random_range(0..n));
-            if i < t.len() && j < t.len() {
-                t.swap(i, j);
-            }
-        }
-        _ => {
-            // Drop a whole line.
-            let s: String = t.iter().collect();
-            let lines: Vec<&str> = s.lines().collect();
-            let k = rng.random_range(0..lines.len().max(1));
-            return lines
-                .iter()
-                .enumerate()
-                .filter(|(i, _)| *i != k)
-                .map(|(_, l)| *l)
-                .collect::<Vec<_>>()
-                .join("\n");
-        }
-    }
-    t.into_iter().collect()
-}
 
 #[test]
 fn random_mutations_never_panic_the_parser_or_validator() {
@@ -131,4 +48,78 @@ fn random_mutations_never_panic_the_parser_or_validator() {
         ok + errors
     );
     assert!(errors > 1000, "the mutations must exercise the error paths");
+}
+
+/// Loads the hand in `dir`, and when it loads, builds its world and steps it: neither may
+/// panic. Returns whether it loaded.
+fn load_and_step(dir: &Path) -> Result<bool, String> {
+    use tactile_grasp::model::HandModel;
+    use tactile_grasp::sim::{HandPlacement, World, WorldConfig};
+    let r = std::panic::catch_unwind(|| {
+        let hand = match HandModel::load(dir.join("hand.toml")) {
+            Ok(h) => h,
+            Err(e) => {
+                let s = e.to_string();
+                assert!(
+                    !s.contains('\n') && s.contains(dir.to_str().unwrap()),
+                    "{s}"
+                );
+                return false;
+            }
+        };
+        if let Ok(mut w) = World::new(&WorldConfig::default(), &hand, &HandPlacement::default()) {
+            for _ in 0..20 {
+                w.step();
+            }
+        }
+        true
+    });
+    r.map_err(|p| {
+        p.downcast_ref::<String>()
+            .cloned()
+            .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+            .unwrap_or_default()
+    })
+}
+
+#[test]
+fn random_mutations_of_hands_and_urdfs_never_panic_the_loaders_or_the_world() {
+    let mut rng = StdRng::seed_from_u64(14);
+    let (mut loaded, mut refused) = (0, 0);
+    for (hand_dir, urdf) in [
+        ("assets/hands/four_finger", "four_finger.urdf"),
+        ("assets/hands/three_finger", "three_finger.urdf"),
+    ] {
+        let toml = std::fs::read_to_string(Path::new(hand_dir).join("hand.toml")).unwrap();
+        let xml = std::fs::read_to_string(Path::new(hand_dir).join(urdf)).unwrap();
+        for k in 0..240 {
+            let dir = common::tmp_dir("hand-fuzz");
+            let (mut t, mut x) = (toml.clone(), xml.clone());
+            for _ in 0..rng.random_range(1..4) {
+                if k % 2 == 0 {
+                    t = mutate(&t, &mut rng);
+                } else {
+                    x = mutate(&x, &mut rng);
+                }
+            }
+            std::fs::write(dir.join("hand.toml"), &t).unwrap();
+            std::fs::write(dir.join(urdf), &x).unwrap();
+            match load_and_step(&dir) {
+                Ok(true) => loaded += 1,
+                Ok(false) => refused += 1,
+                Err(msg) => panic!(
+                    "a mutant of {hand_dir} panicked: {msg}\n--- hand.toml\n{t}\n--- {urdf}\n{x}"
+                ),
+            }
+            let _ = std::fs::remove_dir_all(&dir);
+        }
+    }
+    eprintln!(
+        "{} hand mutants: {loaded} loaded and stepped, {refused} refused",
+        loaded + refused
+    );
+    assert!(
+        refused > 100 && loaded > 50,
+        "{loaded} loaded, {refused} refused"
+    );
 }

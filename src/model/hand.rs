@@ -283,7 +283,7 @@ fn default_density() -> f64 {
 impl HandDescription {
     /// Reads and validates `hand.toml`; `urdf` is resolved against the file's folder.
     pub fn load(path: &Path) -> Result<Self, ModelError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
+        let text = crate::validate::read_text_capped(path).map_err(|source| ModelError::Io {
             path: path.to_path_buf(),
             source,
         })?;

@@ -3,13 +3,55 @@
 use nalgebra::{Point3, Vector3};
 use std::path::Path;
 
-/// Reads an STL file (binary or ASCII) and returns its vertices scaled by `scale`.
-pub fn read_stl_points(path: &Path, scale: Vector3<f64>) -> Result<Vec<Point3<f64>>, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("cannot read mesh: {e}"))?;
+/// Why a mesh could not be used. Display is one line (the caller adds the file).
+#[derive(Debug, thiserror::Error)]
+pub enum MeshError {
+    /// The file could not be read (missing, a device, over the size cap).
+    #[error("cannot read mesh: {0}")]
+    Io(#[from] std::io::Error),
+    /// Not an STL file.
+    #[error("not a valid STL file: {0}")]
+    Stl(String),
+    /// No triangles.
+    #[error("mesh has no triangles")]
+    Empty,
+    /// A vertex is NaN or infinite.
+    #[error("mesh has a non-finite vertex")]
+    NonFinite,
+    /// A vertex lies beyond the plausible size of a hand or object.
+    #[error("mesh extends {0:.3e} m from its origin (expected within ±{max} m)", max = crate::validate::limits::LENGTH)]
+    TooLarge(f64),
+    /// The points do not bound a volume.
+    #[error("degenerate mesh: {0}")]
+    Degenerate(String),
+}
+
+fn read_stl(path: &Path) -> Result<stl_io::IndexedMesh, MeshError> {
+    let bytes = crate::validate::read_capped(path)?;
     let mut cursor = std::io::Cursor::new(bytes);
-    let mesh = stl_io::read_stl(&mut cursor).map_err(|e| format!("not a valid STL file: {e}"))?;
+    stl_io::read_stl(&mut cursor).map_err(|e| MeshError::Stl(e.to_string()))
+}
+
+fn check_extent(points: &[Point3<f64>]) -> Result<(), MeshError> {
+    let far = points.iter().fold(0.0f64, |a, p| a.max(p.coords.amax()));
+    if far.is_nan()
+        || points
+            .iter()
+            .any(|p| !p.coords.iter().all(|c| c.is_finite()))
+    {
+        return Err(MeshError::NonFinite);
+    }
+    if far > crate::validate::limits::LENGTH {
+        return Err(MeshError::TooLarge(far));
+    }
+    Ok(())
+}
+
+/// Reads an STL file (binary or ASCII) and returns its vertices scaled by `scale`.
+pub fn read_stl_points(path: &Path, scale: Vector3<f64>) -> Result<Vec<Point3<f64>>, MeshError> {
+    let mesh = read_stl(path)?;
     if mesh.faces.is_empty() || mesh.vertices.is_empty() {
-        return Err("mesh has no triangles".into());
+        return Err(MeshError::Empty);
     }
     let mut pts = Vec::with_capacity(mesh.vertices.len());
     for v in &mesh.vertices {
@@ -19,22 +61,21 @@ pub fn read_stl_points(path: &Path, scale: Vector3<f64>) -> Result<Vec<Point3<f6
             v.0[2] as f64 * scale.z,
         );
         if !p.coords.iter().all(|c| c.is_finite()) {
-            return Err("mesh has a non-finite vertex".into());
+            return Err(MeshError::NonFinite);
         }
         pts.push(p);
     }
+    check_extent(&pts)?;
     Ok(pts)
 }
 
 /// Reads an STL file as an indexed triangle mesh (vertices scaled by `scale`).
-pub fn read_stl_trimesh(path: &Path, scale: Vector3<f64>) -> Result<Hull, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("cannot read mesh: {e}"))?;
-    let mut cursor = std::io::Cursor::new(bytes);
-    let mesh = stl_io::read_stl(&mut cursor).map_err(|e| format!("not a valid STL file: {e}"))?;
+pub fn read_stl_trimesh(path: &Path, scale: Vector3<f64>) -> Result<Hull, MeshError> {
+    let mesh = read_stl(path)?;
     if mesh.faces.is_empty() {
-        return Err("mesh has no triangles".into());
+        return Err(MeshError::Empty);
     }
-    let vertices = mesh
+    let vertices: Vec<Point3<f64>> = mesh
         .vertices
         .iter()
         .map(|v| {
@@ -56,6 +97,7 @@ pub fn read_stl_trimesh(path: &Path, scale: Vector3<f64>) -> Result<Hull, String
             ]
         })
         .collect();
+    check_extent(&vertices)?;
     Ok((vertices, faces))
 }
 
@@ -64,12 +106,12 @@ pub fn read_stl_trimesh(path: &Path, scale: Vector3<f64>) -> Result<Hull, String
 /// Hull vertices and outward triangles.
 pub type Hull = (Vec<Point3<f64>>, Vec<[u32; 3]>);
 
-pub fn convex_hull(points: &[Point3<f64>]) -> Result<Hull, String> {
+pub fn convex_hull(points: &[Point3<f64>]) -> Result<Hull, MeshError> {
     if points.len() < 4 {
-        return Err(format!(
-            "degenerate mesh: {} distinct points cannot bound a volume",
+        return Err(MeshError::Degenerate(format!(
+            "{} distinct points cannot bound a volume",
             points.len()
-        ));
+        )));
     }
     let extent = points.iter().fold(0.0f64, |a, p| a.max(p.coords.amax()));
     let pts: Vec<_> = points
@@ -77,7 +119,7 @@ pub fn convex_hull(points: &[Point3<f64>]) -> Result<Hull, String> {
         .map(|p| parry3d::math::Vector::new(p.x as f32, p.y as f32, p.z as f32))
         .collect();
     let (v, idx) = parry3d::transformation::try_convex_hull(&pts)
-        .map_err(|e| format!("degenerate mesh: convex hull failed ({e:?})"))?;
+        .map_err(|e| MeshError::Degenerate(format!("convex hull failed ({e:?})")))?;
     let verts: Vec<Point3<f64>> = v
         .iter()
         .map(|p| Point3::new(p.x as f64, p.y as f64, p.z as f64))
@@ -90,7 +132,9 @@ pub fn convex_hull(points: &[Point3<f64>]) -> Result<Hull, String> {
     let vol = super::inertia::of_geometry(&g, 1.0).mass;
     // A hull thinner than ~1e-6 of its extent in some direction is flat.
     if idx.len() < 4 || vol.is_nan() || vol <= 1e-9 * extent.max(1e-6).powi(3) {
-        return Err("degenerate mesh: its points are coplanar (zero volume)".into());
+        return Err(MeshError::Degenerate(
+            "its points are coplanar (zero volume)".into(),
+        ));
     }
     Ok((verts, idx))
 }

@@ -29,6 +29,7 @@ pub use hand::{
 pub use hand::{SENSING_DEPTH, SENSING_EDGE, line_col, rpy_isometry};
 pub use inertia::Inertial;
 pub use kinematics::{Kinematics, LinkPoses};
+pub use mesh::MeshError;
 
 use nalgebra::{DVector, Isometry3, Unit, Vector3};
 use std::collections::BTreeMap;
@@ -218,7 +219,7 @@ impl HandModel {
 pub fn load_convex_mesh(
     path: &Path,
     scale: Vector3<f64>,
-) -> Result<Vec<nalgebra::Point3<f64>>, String> {
+) -> Result<Vec<nalgebra::Point3<f64>>, MeshError> {
     let pts = mesh::read_stl_points(path, scale)?;
     Ok(mesh::convex_hull(&pts)?.0)
 }
@@ -233,6 +234,6 @@ pub type TriangleMesh = (Vec<nalgebra::Point3<f64>>, Vec<[u32; 3]>);
 
 /// Reads an STL mesh (binary or ASCII) as a triangle mesh: scaled vertices and triangles
 /// (for objects simulated as trimeshes, not as hulls).
-pub fn load_trimesh(path: &Path, scale: Vector3<f64>) -> Result<TriangleMesh, String> {
+pub fn load_trimesh(path: &Path, scale: Vector3<f64>) -> Result<TriangleMesh, MeshError> {
     mesh::read_stl_trimesh(path, scale)
 }

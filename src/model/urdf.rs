@@ -14,17 +14,32 @@ use std::path::{Path, PathBuf};
 
 pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
     let path = desc.urdf.as_path();
-    let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
+    let text = crate::validate::read_text_capped(path).map_err(|source| ModelError::Io {
         path: path.to_path_buf(),
         source,
     })?;
     check_finite_attributes(&text, path)?;
     let robot = urdf_rs::read_from_string(&text).map_err(|e| ModelError::UrdfSyntax {
         path: path.to_path_buf(),
-        msg: one_line(&e.to_string()),
+        msg: syntax_message(&text, &e.to_string()),
     })?;
     let mut warnings = Vec::new();
     let tree = Tree::new(&robot, path)?;
+    check_magnitudes(&robot, path)?;
+    let no_collision: Vec<&str> = robot
+        .links
+        .iter()
+        .filter(|l| l.collision.is_empty())
+        .map(|l| l.name.as_str())
+        .collect();
+    if !no_collision.is_empty() {
+        warnings.push(format!(
+            "{}: {} link(s) have no <collision> geometry (nothing of them touches anything): {}",
+            path.display(),
+            no_collision.len(),
+            no_collision.join(", ")
+        ));
+    }
 
     // Per-link collision shapes and mass properties, in the link frame.
     let mut link_shapes: HashMap<&str, Vec<(Isometry3<f64>, Geometry)>> = HashMap::new();
@@ -79,6 +94,30 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
                     path,
                     format!("{el} <inertial> <inertia>"),
                     "expected a positive semi-definite inertia tensor",
+                ));
+            }
+            if m > crate::validate::limits::LINK_MASS {
+                return Err(ModelError::invalid(
+                    path,
+                    format!("{el} <inertial> <mass>"),
+                    format!(
+                        "expected a mass in (0, {}] kg, got {m}",
+                        crate::validate::limits::LINK_MASS
+                    ),
+                ));
+            }
+            // A rigid body's principal moments obey the triangle inequality (each at most
+            // the sum of the other two); 1% of slack for rounded CAD exports.
+            let mut p = [eig[0], eig[1], eig[2]];
+            p.sort_by(f64::total_cmp);
+            if p[0] + p[1] < p[2] * 0.99 {
+                return Err(ModelError::invalid(
+                    path,
+                    format!("{el} <inertial> <inertia>"),
+                    format!(
+                        "principal moments {:.3e}, {:.3e}, {:.3e} kg m^2 violate the triangle inequality (the largest exceeds the sum of the others): no rigid body has this inertia",
+                        p[0], p[1], p[2]
+                    ),
                 ));
             }
             let frame = rpy_isometry(i.origin.xyz.0, i.origin.rpy.0);
@@ -225,6 +264,18 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
                 zero_velocity.push(uj.name.clone());
                 desc.joint_defaults.velocity
             };
+            if let Some(mimic) = &uj.mimic
+                && !robot.joints.iter().any(|j| j.name == mimic.joint)
+            {
+                return Err(ModelError::invalid(
+                    path,
+                    format!("{el} <mimic>"),
+                    format!(
+                        "names joint '{}', which the URDF does not have",
+                        mimic.joint
+                    ),
+                ));
+            }
             if uj.mimic.is_some() {
                 warnings.push(format!(
                     "{}: {el}: <mimic> is not supported; the joint is actuated independently",
@@ -610,6 +661,71 @@ pub(crate) fn resolve_mesh_path(filename: &str, urdf: &Path) -> Result<PathBuf, 
                 candidates[0].display()
             )
         })
+}
+
+/// The parser's message, on one line, with a plain cause when the file ends early (the XML
+/// parser says only "No elements found" or "Unexpected end").
+fn syntax_message(text: &str, msg: &str) -> String {
+    let msg = one_line(msg);
+    let trimmed = text.trim_end();
+    if !trimmed.ends_with("</robot>") && !trimmed.ends_with("/>") {
+        format!("the file ends before </robot> (truncated?): {msg}")
+    } else {
+        msg
+    }
+}
+
+/// Every length (geometry sizes, origins) within [`crate::validate::limits::LENGTH`] m: a
+/// 1e30 m box passes every other check and then panics inside the engine.
+fn check_magnitudes(robot: &urdf_rs::Robot, path: &Path) -> Result<(), ModelError> {
+    use crate::validate::limits::LENGTH;
+    let bad = |el: String, what: &str, v: f64| {
+        ModelError::invalid(
+            path,
+            el,
+            format!(
+                "expected {what} within ±{LENGTH} m, got {}",
+                crate::validate::show(v)
+            ),
+        )
+    };
+    let origin = |o: &urdf_rs::Pose, el: String| -> Result<(), ModelError> {
+        for v in o.xyz.0 {
+            if v.abs() > LENGTH {
+                return Err(bad(el, "an origin", v));
+            }
+        }
+        Ok(())
+    };
+    let size = |g: &urdf_rs::Geometry, el: String| -> Result<(), ModelError> {
+        let vals: Vec<f64> = match g {
+            urdf_rs::Geometry::Box { size } => size.0.to_vec(),
+            urdf_rs::Geometry::Sphere { radius } => vec![*radius],
+            urdf_rs::Geometry::Cylinder { radius, length }
+            | urdf_rs::Geometry::Capsule { radius, length } => vec![*radius, *length],
+            urdf_rs::Geometry::Mesh { scale, .. } => {
+                scale.as_ref().map(|s| s.0.to_vec()).unwrap_or_default()
+            }
+        };
+        for v in vals {
+            if v.abs() > LENGTH {
+                return Err(bad(el, "a size", v));
+            }
+        }
+        Ok(())
+    };
+    for l in &robot.links {
+        let el = format!("link '{}'", l.name);
+        origin(&l.inertial.origin, format!("{el} <inertial> <origin>"))?;
+        for (i, c) in l.collision.iter().enumerate() {
+            origin(&c.origin, format!("{el} <collision> #{i} <origin>"))?;
+            size(&c.geometry, format!("{el} <collision> #{i} <geometry>"))?;
+        }
+    }
+    for j in &robot.joints {
+        origin(&j.origin, format!("joint '{}' <origin>", j.name))?;
+    }
+    Ok(())
 }
 
 /// Rejects NaN and infinite numbers in any attribute, naming the line and element. (The

@@ -176,7 +176,7 @@ impl Study {
     /// Loads and validates a study file (a scenario with a `[montecarlo]` table).
     pub fn load(path: &Path) -> Result<Study, StudyError> {
         let sc = crate::scenario::load(path)?;
-        let text = std::fs::read(path).map_err(|e| file_err(path, e))?;
+        let text = crate::validate::read_capped(path).map_err(|e| file_err(path, e))?;
         let text_s = String::from_utf8_lossy(&text);
         let sampler = Sampler::new(&sc.spec, &text_s, path)?;
         Ok(Study {

@@ -93,7 +93,7 @@ pub fn resolve(arg: &Path) -> PathBuf {
 
 /// Reads, parses and validates a scenario and loads the assets it names.
 pub fn load(path: &Path) -> Result<LoadedScenario, ScenarioError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+    let text = crate::validate::read_text_capped(path).map_err(|source| ScenarioError::Io {
         path: path.to_path_buf(),
         source,
     })?;

@@ -388,6 +388,15 @@ impl Sampler {
                     ));
                 }
             };
+            if let Some(k) = sampler.paths.iter().position(|q| *q == path) {
+                return Err(err(
+                    &at("path"),
+                    format!(
+                        "`{}` is sampled twice (also by montecarlo.params.{k}): one field takes one distribution",
+                        p.path
+                    ),
+                ));
+            }
             sampler.paths.push(path);
             sampler.integer.push(integer);
         }

@@ -154,6 +154,66 @@ fn one() -> f64 {
     1.0
 }
 
+impl ObjectSpecToml {
+    /// Checks every value against its plausible range; keys relative to the table.
+    pub fn validate(&self) -> Result<(), FieldError> {
+        use crate::validate::{bounded3, limits, positive_up_to, unit_interval, within};
+        positive_up_to(self.mass, limits::MASS, "mass", "a mass", "kg")?;
+        within(
+            self.friction,
+            0.0,
+            limits::FRICTION,
+            "friction",
+            "a friction coefficient",
+            "",
+        )?;
+        unit_interval(self.restitution, "restitution")?;
+        let len = |v: f64, k: &str| positive_up_to(v, limits::LENGTH, k, "a length", "m");
+        match &self.shape {
+            ShapeSpec::Box { size } => {
+                for v in size {
+                    len(*v, "shape.size")?;
+                }
+            }
+            ShapeSpec::Sphere { radius } => len(*radius, "shape.radius")?,
+            ShapeSpec::Cylinder { radius, height } | ShapeSpec::Capsule { radius, height } => {
+                len(*radius, "shape.radius")?;
+                len(*height, "shape.height")?;
+            }
+            ShapeSpec::Mesh { scale, .. } => {
+                for v in scale {
+                    positive_up_to(*v, 1000.0, "shape.scale", "a mesh scale", "")?;
+                }
+            }
+        }
+        positive_up_to(self.scale, 10.0, "scale", "a scale", "")?;
+        let angle = 2.0 * std::f64::consts::PI;
+        bounded3(
+            &self.pose.xyz,
+            limits::LENGTH,
+            "pose.xyz",
+            "a position",
+            "m",
+        )?;
+        bounded3(&self.pose.rpy, angle, "pose.rpy", "angles", "rad")?;
+        bounded3(
+            &self.pose_error.xyz,
+            limits::LENGTH,
+            "pose_error.xyz",
+            "a position",
+            "m",
+        )?;
+        bounded3(
+            &self.pose_error.rpy,
+            angle,
+            "pose_error.rpy",
+            "angles",
+            "rad",
+        )?;
+        Ok(())
+    }
+}
+
 fn default_friction() -> f64 {
     0.8
 }
@@ -692,132 +752,64 @@ impl Scenario {
     /// the error names the key path. Names the hand must know are checked by
     /// `check_against_hand`.
     pub fn validate(&self) -> Result<(), FieldError> {
-        let err = |keys: &[&str], msg: String| Err(FieldError::at(keys, msg));
-        let pos = |v: f64| v.is_finite() && v > 0.0;
-        let nonneg = |v: f64| v.is_finite() && v >= 0.0;
-        if !pos(self.duration) || self.duration > 3600.0 {
-            return err(
-                &["duration"],
-                format!("expected a time in (0, 3600] s, got {}", self.duration),
-            );
-        }
-        let w = &self.world;
-        if !pos(w.dt) || w.dt > 0.1 {
-            return err(
-                &["world", "dt"],
-                format!("expected a time step in (0, 0.1] s, got {}", w.dt),
-            );
-        }
-        if !w.gravity.iter().all(|g| g.is_finite()) {
-            return err(&["world", "gravity"], "expected finite numbers".into());
-        }
-        if w.solver_iterations == 0 || w.solver_iterations > 1000 {
-            return err(
-                &["world", "solver_iterations"],
-                format!("expected 1..=1000, got {}", w.solver_iterations),
-            );
-        }
-        if w.pgs_iterations == 0 || w.pgs_iterations > 1000 {
-            return err(
-                &["world", "pgs_iterations"],
-                format!("expected 1..=1000, got {}", w.pgs_iterations),
-            );
-        }
-        if !nonneg(w.hand_friction) {
-            return err(
-                &["world", "hand_friction"],
-                format!("expected a finite value >= 0, got {}", w.hand_friction),
-            );
-        }
-        let p = &self.hand.palm;
-        if !p.xyz.iter().chain(&p.rpy).all(|v| v.is_finite()) {
-            return err(&["hand", "palm"], "expected finite numbers".into());
-        }
-        let o = &self.object;
-        if !pos(o.mass) {
-            return err(
-                &["object", "mass"],
-                format!("expected a mass > 0 kg, got {}", o.mass),
-            );
-        }
-        if !nonneg(o.friction) {
-            return err(
-                &["object", "friction"],
-                format!("expected a friction coefficient >= 0, got {}", o.friction),
-            );
-        }
-        if !(0.0..=1.0).contains(&o.restitution) {
-            return err(
-                &["object", "restitution"],
-                format!("expected 0..=1, got {}", o.restitution),
-            );
-        }
-        let dims_ok = match &o.shape {
-            ShapeSpec::Box { size } => size.iter().all(|v| pos(*v)),
-            ShapeSpec::Sphere { radius } => pos(*radius),
-            ShapeSpec::Cylinder { radius, height } | ShapeSpec::Capsule { radius, height } => {
-                pos(*radius) && pos(*height)
-            }
-            ShapeSpec::Mesh { scale, .. } => scale.iter().all(|v| pos(*v)),
+        use crate::validate::{
+            bounded3, count_within, limits, non_negative, positive_up_to, unit_interval, within,
         };
-        if !dims_ok {
-            return err(
-                &["object", "shape"],
-                "expected finite dimensions > 0".into(),
-            );
-        }
-        if !o.pose.xyz.iter().chain(&o.pose.rpy).all(|v| v.is_finite()) {
-            return err(&["object", "pose"], "expected finite numbers".into());
-        }
+        let err = |keys: &[&str], msg: String| Err(FieldError::at(keys, msg));
+        positive_up_to(self.duration, limits::DURATION, "duration", "a time", "s")?;
+        let w = &self.world;
+        within(
+            w.dt,
+            limits::DT.0,
+            limits::DT.1,
+            "world.dt",
+            "a time step",
+            "s",
+        )?;
+        bounded3(
+            &w.gravity,
+            limits::GRAVITY,
+            "world.gravity",
+            "gravity",
+            "m/s²",
+        )?;
+        count_within(
+            w.solver_iterations,
+            1,
+            limits::ITERATIONS,
+            "world.solver_iterations",
+        )?;
+        count_within(
+            w.pgs_iterations,
+            1,
+            limits::ITERATIONS,
+            "world.pgs_iterations",
+        )?;
+        within(
+            w.hand_friction,
+            0.0,
+            limits::FRICTION,
+            "world.hand_friction",
+            "a friction coefficient",
+            "",
+        )?;
+        let p = &self.hand.palm;
+        bounded3(&p.xyz, limits::LENGTH, "hand.palm.xyz", "a position", "m")?;
+        bounded3(
+            &p.rpy,
+            2.0 * std::f64::consts::PI,
+            "hand.palm.rpy",
+            "angles",
+            "rad",
+        )?;
+        self.object.validate().map_err(|e| e.under("object"))?;
         for (i, x) in self.extra_objects.iter().enumerate() {
-            let idx = i.to_string();
-            let at = |k: &'static str| ["extra_objects", idx.as_str(), k];
-            if !pos(x.mass) {
-                return err(
-                    &at("mass"),
-                    format!("expected a mass > 0 kg, got {}", x.mass),
-                );
-            }
-            if !nonneg(x.friction) {
-                return err(
-                    &at("friction"),
-                    format!("expected a friction coefficient >= 0, got {}", x.friction),
-                );
-            }
-            if !(0.0..=1.0).contains(&x.restitution) {
-                return err(
-                    &at("restitution"),
-                    format!("expected 0..=1, got {}", x.restitution),
-                );
-            }
-            let ok = match &x.shape {
-                ShapeSpec::Box { size } => size.iter().all(|v| pos(*v)),
-                ShapeSpec::Sphere { radius } => pos(*radius),
-                ShapeSpec::Cylinder { radius, height } | ShapeSpec::Capsule { radius, height } => {
-                    pos(*radius) && pos(*height)
-                }
-                ShapeSpec::Mesh { scale, .. } => scale.iter().all(|v| pos(*v)),
-            };
-            if !ok || !pos(x.scale) {
-                return err(&at("shape"), "expected finite dimensions > 0".into());
-            }
-            if !x
-                .pose
-                .xyz
-                .iter()
-                .chain(&x.pose.rpy)
-                .chain(&x.pose_error.xyz)
-                .chain(&x.pose_error.rpy)
-                .all(|v| v.is_finite())
-            {
-                return err(&at("pose"), "expected finite numbers".into());
-            }
+            x.validate()
+                .map_err(|e| e.under(&format!("extra_objects.{i}")))?;
         }
         for (k, v) in [("rows", self.sensor.rows), ("cols", self.sensor.cols)] {
-            if let Some(v) = v
-                && !(1..=64).contains(&v)
-            {
-                return err(&["sensor", k], format!("expected 1..=64 taxels, got {v}"));
+            if let Some(v) = v {
+                count_within(v, 1, 64, &format!("sensor.{k}"))?;
             }
         }
         let g = &self.grasp;
@@ -845,23 +837,28 @@ impl Scenario {
                 }
             }
         }
-        if !nonneg(g.squeeze) || g.squeeze > 0.05 {
-            return err(
-                &["grasp", "squeeze"],
-                format!("expected 0..=0.05 m, got {}", g.squeeze),
-            );
-        }
+        within(g.squeeze, 0.0, 0.05, "grasp.squeeze", "a distance", "m")?;
         for (k, v) in [
             ("close_time", g.close_time),
             ("squeeze_time", g.squeeze_time),
             ("settle_time", g.settle_time),
         ] {
-            if !nonneg(v) || v > 60.0 {
-                return err(
-                    &["grasp", k],
-                    format!("expected a time in [0, 60] s, got {v}"),
-                );
-            }
+            within(v, 0.0, 60.0, &format!("grasp.{k}"), "a time", "s")?;
+        }
+        // The budget of physics substeps: a trial that validates also finishes.
+        let steps = (g.close_time + g.squeeze_time + g.settle_time + self.duration) / w.dt
+            * w.solver_iterations as f64;
+        if steps > limits::STEPS {
+            return err(
+                &["world", "dt"],
+                format!(
+                    "{steps:.3e} physics substeps (closing phase and duration {} s at dt = {} s x {} solver iterations) exceed the budget of {:.0e} per trial",
+                    self.duration,
+                    w.dt,
+                    w.solver_iterations,
+                    limits::STEPS
+                ),
+            );
         }
         self.sensor
             .model()
@@ -869,32 +866,18 @@ impl Scenario {
             .map_err(|e| e.under("sensor"))?;
         let c = &self.controller;
         c.config().validate().map_err(|e| e.under("controller"))?;
-        if let Some(mu) = c.mu
-            && !pos(mu)
-        {
-            return err(
-                &["controller", "mu"],
-                format!("expected a value > 0, got {mu}"),
-            );
+        if let Some(mu) = c.mu {
+            positive_up_to(
+                mu,
+                limits::FRICTION,
+                "controller.mu",
+                "a friction belief",
+                "",
+            )?;
         }
         for (i, p) in self.perturbations.iter().enumerate() {
-            p.validate(self.duration, o.mass)
+            p.validate(self.duration, self.object.mass)
                 .map_err(|e| e.under(&format!("perturbations.{i}")))?;
-        }
-        if !pos(o.scale) || o.scale > 10.0 {
-            return err(
-                &["object", "scale"],
-                format!("expected a scale in (0, 10], got {}", o.scale),
-            );
-        }
-        if !o
-            .pose_error
-            .xyz
-            .iter()
-            .chain(&o.pose_error.rpy)
-            .all(|v| v.is_finite())
-        {
-            return err(&["object", "pose_error"], "expected finite numbers".into());
         }
         let e = &self.expect;
         if let Some(m) = e.min_margin_after
@@ -911,23 +894,13 @@ impl Scenario {
                 ),
             );
         }
-        if let Some(v) = e.converged_within
-            && !nonneg(v)
-        {
-            return err(
-                &["expect", "converged_within"],
-                format!("expected a value >= 0 s, got {v}"),
-            );
+        if let Some(v) = e.converged_within {
+            non_negative(v, "expect.converged_within")?;
         }
         if let Some(sd) = e.slip_detection {
             for (k, v) in [("precision", sd.precision), ("recall", sd.recall)] {
-                if let Some(v) = v
-                    && !(0.0..=1.0).contains(&v)
-                {
-                    return err(
-                        &["expect", "slip_detection", k],
-                        format!("expected a fraction in [0, 1], got {v}"),
-                    );
+                if let Some(v) = v {
+                    unit_interval(v, &format!("expect.slip_detection.{k}"))?;
                 }
             }
             if let Some(v) = sd.median_delay
@@ -944,10 +917,8 @@ impl Scenario {
             ("max_contact_slip", e.max_contact_slip),
             ("margin_recovered_within", e.margin_recovered_within),
         ] {
-            if let Some(v) = v
-                && !nonneg(v)
-            {
-                return err(&["expect", k], format!("expected a value >= 0, got {v}"));
+            if let Some(v) = v {
+                non_negative(v, &format!("expect.{k}"))?;
             }
         }
         Ok(())
@@ -1006,11 +977,22 @@ impl Scenario {
             });
         }
         if let Some(j) = &self.grasp.joints {
-            for k in j.keys() {
-                if hand.joint_index(k).is_none() {
+            for (k, v) in j {
+                let Some(i) = hand.joint_index(k) else {
                     return err(
                         &["grasp", "joints", k],
                         format!("no actuated joint '{k}' in the hand"),
+                    );
+                };
+                // As in a hand.toml pose: a value beyond the limits is an error, not clamped.
+                let joint = &hand.joints[i];
+                if *v < joint.lower - 1e-9 || *v > joint.upper + 1e-9 {
+                    return err(
+                        &["grasp", "joints", k],
+                        format!(
+                            "{v} is outside the joint limits [{}, {}]",
+                            joint.lower, joint.upper
+                        ),
                     );
                 }
             }
@@ -1075,8 +1057,9 @@ pub fn to_object(o: &ObjectSpecToml) -> Result<ObjectSpec, FieldError> {
                 convex,
             } => {
                 let sc = Vector3::from(*scale) * k;
-                let bad =
-                    |e: String| FieldError::new("shape.file", format!("{}: {e}", file.display()));
+                let bad = |e: crate::model::MeshError| {
+                    FieldError::new("shape.file", format!("{}: {e}", file.display()))
+                };
                 if *convex {
                     ObjectShape::ConvexMesh {
                         points: crate::model::load_convex_mesh(file, sc).map_err(bad)?,

@@ -229,6 +229,8 @@ pub struct World {
     palm_target: Isometry3<f64>,
     time: f64,
     steps: u64,
+    /// Set at the first non-finite state (or an engine panic): the world never steps again.
+    diverged: bool,
 }
 
 impl WorldConfig {
@@ -532,6 +534,7 @@ impl World {
             palm_target: placement.pose,
             time: 0.0,
             steps: 0,
+            diverged: false,
         })
     }
 
@@ -576,31 +579,53 @@ impl World {
 
     /// Advances one step. Never panics on numerical trouble: a non-finite or quarantined
     /// body is reported as [`StepStatus::Diverged`].
+    ///
+    /// Divergence is sticky: once a body or a joint is non-finite (or the engine panicked on
+    /// such a state), the world never steps again, so that no non-finite joint state reaches
+    /// Rapier (its motor clamp panics on NaN).
     pub fn step(&mut self) -> StepStatus {
+        if self.diverged {
+            return StepStatus::Diverged;
+        }
         if let Some(w) = self.hand.wrist {
             let pose = iso_to_glam(&self.palm_target);
             self.pw.bodies[w].set_next_kinematic_position(pose);
         }
-        {
+        let stepped = {
             let _rapier = crate::probe::Dependency::enter();
-            self.pw.step();
-        }
+            let pw = std::panic::AssertUnwindSafe(&mut self.pw);
+            std::panic::catch_unwind(move || {
+                let pw = pw;
+                pw.0.step()
+            })
+        };
         self.time += self.pw.integration_parameters.dt as f64;
         self.steps += 1;
-        if !self.pw.quarantine().is_empty() {
-            return StepStatus::Diverged;
+        self.diverged =
+            stepped.is_err() || !self.pw.quarantine().is_empty() || !self.state_finite();
+        if self.diverged {
+            StepStatus::Diverged
+        } else {
+            StepStatus::Ok
         }
+    }
+
+    /// Whether every body's position and velocity and every joint's coordinate and rate
+    /// are finite.
+    fn state_finite(&self) -> bool {
         let finite = |h: RigidBodyHandle| {
             let rb = &self.pw.bodies[h];
-            rb.translation().is_finite() && rb.linvel().is_finite()
+            rb.translation().is_finite() && rb.linvel().is_finite() && rb.angvel().is_finite()
         };
-        if self.objects.iter().all(|(h, _)| finite(*h))
+        let joints_finite = self.hand.joints.iter().all(|h| {
+            let (mb, link) = self.pw.multibody_joints.get(*h).expect("joint");
+            let l = mb.link(link).expect("link");
+            l.joint.coords().iter().all(|c| c.is_finite())
+                && mb.joint_velocity(l).iter().all(|v| v.is_finite())
+        });
+        joints_finite
+            && self.objects.iter().all(|(h, _)| finite(*h))
             && self.hand.bodies.iter().all(|h| finite(*h))
-        {
-            StepStatus::Ok
-        } else {
-            StepStatus::Diverged
-        }
     }
 
     /// Simulated time, s.

@@ -1,8 +1,11 @@
 //! Helpers shared by the command-line tests.
 
+use rand::{RngExt, rngs::StdRng};
+
 use std::process::Command;
 
 /// Runs the `tactile-grasp` binary from the crate root: (exit code, stdout, stderr).
+#[allow(dead_code)]
 pub fn tg(args: &[&str]) -> (i32, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_tactile-grasp"))
         .args(args)
@@ -29,4 +32,93 @@ pub fn tmp_dir(tag: &str) -> std::path::PathBuf {
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
+}
+
+/// One random edit of a text file (TOML or XML): a deleted span, an inserted character, an
+/// extreme number, a duplicated or dropped line, or two characters swapped.
+#[allow(dead_code)]
+pub fn mutate(text: &str, rng: &mut StdRng) -> String {
+    let mut t: Vec<char> = text.chars().collect();
+    let n = t.len().max(1);
+    match rng.random_range(0..6) {
+        0 => {
+            // Delete a span.
+            let i = rng.random_range(0..n);
+            let j = (i + rng.random_range(1..8)).min(t.len());
+            t.drain(i..j);
+        }
+        1 => {
+            // Insert a character from TOML's alphabet.
+            let alphabet: Vec<char> = "=[]{}\",.#-+0123456789eEabcxyz \n".chars().collect();
+            let i = rng.random_range(0..n);
+            t.insert(
+                i.min(t.len()),
+                alphabet[rng.random_range(0..alphabet.len())],
+            );
+        }
+        2 => {
+            // Replace a number with an extreme one.
+            let s: String = t.iter().collect();
+            let vals = [
+                "0",
+                "-1",
+                "1e308",
+                "-1e-300",
+                "nan",
+                "inf",
+                "-inf",
+                "99999999999999999999",
+                "0.0",
+                "3",
+            ];
+            let digits: Vec<usize> = s
+                .char_indices()
+                .filter(|(_, c)| c.is_ascii_digit())
+                .map(|(i, _)| i)
+                .collect();
+            if let Some(&i) = digits.get(rng.random_range(0..digits.len().max(1))) {
+                let end = s[i..]
+                    .find(|c: char| !(c.is_ascii_digit() || c == '.' || c == 'e' || c == '-'))
+                    .map_or(s.len(), |e| i + e);
+                return format!(
+                    "{}{}{}",
+                    &s[..i],
+                    vals[rng.random_range(0..vals.len())],
+                    &s[end..]
+                );
+            }
+        }
+        3 => {
+            // Duplicate a line.
+            let s: String = t.iter().collect();
+            let lines: Vec<&str> = s.lines().collect();
+            let k = rng.random_range(0..lines.len().max(1));
+            let mut out: Vec<&str> = lines.clone();
+            if let Some(l) = lines.get(k) {
+                out.insert(k, l);
+            }
+            return out.join("\n");
+        }
+        4 => {
+            // Swap two characters.
+            let (i, j) = (rng.random_range(0..n), rng.random_range(0..n));
+            if i < t.len() && j < t.len() {
+                t.swap(i, j);
+            }
+        }
+        _ => {
+            // Drop a whole line.
+            let s: String = t.iter().collect();
+            let lines: Vec<&str> = s.lines().collect();
+            let k = rng.random_range(0..lines.len().max(1));
+            return lines
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| *i != k)
+                .map(|(_, l)| *l)
+                .collect::<Vec<_>>()
+                .join("\n");
+        }
+    }
+    t.into_iter().collect()
 }

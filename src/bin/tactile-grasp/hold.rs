@@ -97,6 +97,13 @@ pub fn run(a: Args) -> Result<bool, CliError> {
         r.max_limit_violation,
         if o.diverged { ", DIVERGED" } else { "" }
     );
+    if o.diverged && o.steps == 0 {
+        println!(
+            "the physics diverged in the closing phase ({:.2} s wall)",
+            wall
+        );
+        return Ok(false);
+    }
     let g = &loaded.spec.grasp;
     let steps = ((g.close_time + g.squeeze_time + g.settle_time) / a.dt).round() as u64 + o.steps;
     println!(

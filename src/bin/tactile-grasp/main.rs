@@ -135,6 +135,18 @@ fn main() -> ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
+    // A panic inside the physics engine (on a non-finite state) is caught by `World::step`
+    // and reported as a divergence: it needs no backtrace on the terminal.
+    let default_hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let engine = info.location().is_some_and(|l| {
+            let f = l.file();
+            f.contains("rapier3d") || f.contains("parry3d")
+        });
+        if !engine {
+            default_hook(info);
+        }
+    }));
     let result = match Cli::parse().command {
         Command::Scenario(a) => scenario::run(a),
         Command::Check(a) => check::run(a),
