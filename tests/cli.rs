@@ -1,7 +1,6 @@
 //! The command line: exit codes and one-line errors.
 
-mod common;
-use common::tg;
+use crate::common::tg;
 
 #[test]
 fn hold_default_setup_holds_and_exits_0() {

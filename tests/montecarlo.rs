@@ -1,14 +1,13 @@
 //! Issue 6: Monte Carlo studies through the binary: determinism across --jobs, sharding
 //! and merge, kill and resume, interrupt, invalid draws, bad input.
 
-mod common;
-use common::tg;
+use crate::common::tg;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
 const TINY: &str = "tests/fixtures/montecarlo/tiny.toml";
 fn tmp() -> PathBuf {
-    common::tmp_dir("mc")
+    crate::common::tmp_dir("mc")
 }
 
 fn mc(out: &Path, extra: &[&str]) -> (i32, String, String) {

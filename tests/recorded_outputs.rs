@@ -6,9 +6,8 @@
 //! change that is meant to alter results re-records them with `TG_BLESS=1 cargo test --release
 //! --test recorded_outputs` and says so in its commit.
 
-mod common;
 
-use common::{tg, tmp_dir};
+use crate::common::{tg, tmp_dir};
 use std::path::{Path, PathBuf};
 
 fn recorded() -> PathBuf {

@@ -1,11 +1,10 @@
 //! Issue 5 (first part): the scenario file, `scenario` and `validate` through the binary.
 
 use std::path::{Path, PathBuf};
-mod common;
-use common::tg;
+use crate::common::tg;
 
 fn tmp() -> PathBuf {
-    common::tmp_dir("sc")
+    crate::common::tmp_dir("sc")
 }
 
 /// The default scenario with one edit, written where its relative paths still resolve.

@@ -1,9 +1,8 @@
 //! Issue 5: thousands of random mutations of the shipped scenarios never panic the parser
 //! or the validator; every error is one line that names the file.
 
-mod common;
 
-use common::mutate;
+use crate::common::mutate;
 use rand::{RngExt, SeedableRng, rngs::StdRng};
 use std::path::Path;
 use tactile_grasp::scenario::parse;
@@ -93,7 +92,7 @@ fn random_mutations_of_hands_and_urdfs_never_panic_the_loaders_or_the_world() {
         let toml = std::fs::read_to_string(Path::new(hand_dir).join("hand.toml")).unwrap();
         let xml = std::fs::read_to_string(Path::new(hand_dir).join(urdf)).unwrap();
         for k in 0..240 {
-            let dir = common::tmp_dir("hand-fuzz");
+            let dir = crate::common::tmp_dir("hand-fuzz");
             let (mut t, mut x) = (toml.clone(), xml.clone());
             for _ in 0..rng.random_range(1..4) {
                 if k % 2 == 0 {
