@@ -323,7 +323,7 @@ impl GraspSetup {
             object: ObjectSpec {
                 shape: ObjectShape::Sphere { radius: 0.03 },
                 mass: 0.08,
-                friction: 0.8,
+                friction: crate::sim::DEFAULT_FRICTION,
                 restitution: 0.0,
                 pose: Isometry3::translation(0.0, 0.0, 0.03),
             },
@@ -357,7 +357,7 @@ impl GraspSetup {
             object: ObjectSpec {
                 shape: ObjectShape::Sphere { radius: r },
                 mass: 0.05,
-                friction: 0.8,
+                friction: crate::sim::DEFAULT_FRICTION,
                 restitution: 0.0,
                 pose: Isometry3::translation(palm.x + c_rel.x, palm.y + c_rel.y, r),
             },

@@ -44,9 +44,9 @@ pub struct TrialConfig {
     pub seed: u64,
     /// Closing-phase timing (close, squeeze on the table, settle after the table goes).
     pub closing: HoldTest,
-    /// Length of the main phase, s.
+    /// Length of the main phase, s, > 0 (default 2).
     pub duration: f64,
-    /// The timeline.
+    /// The timeline of the main phase (default none; see [`crate::timeline`]).
     pub perturbations: Vec<Perturbation>,
     /// How the outcome is judged (held, lost, dropped; true slip).
     pub outcome: OutcomeConfig,

@@ -15,8 +15,8 @@ use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
 /// Estimator settings.
 #[derive(Clone, Debug, PartialEq)]
 pub struct EstimatorConfig {
-    /// Friction coefficient assumed by the estimator (the robot's belief, not the truth;
-    /// default 0.8).
+    /// Friction coefficient assumed by the estimator, > 0 (the robot's belief, not the
+    /// truth; default [`crate::sim::DEFAULT_FRICTION`], the nominal object's).
     pub mu: f64,
     /// Normal force above which contact starts, N (default 0.05).
     pub contact_on: f64,
@@ -33,7 +33,7 @@ pub struct EstimatorConfig {
 impl Default for EstimatorConfig {
     fn default() -> Self {
         EstimatorConfig {
-            mu: 0.8,
+            mu: crate::sim::DEFAULT_FRICTION,
             contact_on: 0.05,
             contact_off: 0.02,
             pressure_threshold: 0.0,

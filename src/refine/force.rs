@@ -73,7 +73,8 @@ pub struct ForceConfig {
     /// Weight of the commanded tangential fingertip motion, per m² (default 1e4).
     pub w_slide: f64,
     /// Meet a rising tangential load where it will be when the command arrives: `|f_t|`
-    /// plus its rate of rise times (the servo's time constant + one period) (default true).
+    /// plus its rate of rise times (the servo's time constant + one period) (default
+    /// false: off since the force-level tuning of the controller issue).
     pub anticipate: bool,
     /// Weight of the predicted object motion `X Δq` (translation, and rotation times
     /// 3 cm), per m² (default 1e7): a command whose common mode moves the object (and the

@@ -32,7 +32,7 @@ pub struct BuiltinRun {
     pub payload: Option<f64>,
     /// Object mass, kg (default: the setup's).
     pub mass: Option<f64>,
-    /// Object friction coefficient (default: the setup's, 0.8).
+    /// Object friction coefficient (default [`crate::sim::DEFAULT_FRICTION`]).
     pub friction: Option<f64>,
     /// Time step, s (default 0.001).
     pub dt: Option<f64>,
@@ -163,7 +163,7 @@ impl Builtin {
             palm = v3(palm_xyz),
             rpy = v3(palm_rpy),
             mass = run.mass.unwrap_or(mass),
-            friction = run.friction.unwrap_or(0.8),
+            friction = run.friction.unwrap_or(crate::sim::DEFAULT_FRICTION),
             obj = v3(object_xyz),
             pose = self.pose(),
             controller = run.controller,

@@ -5,6 +5,8 @@ use crate::estimate::EstimatorConfig;
 use crate::grasp::{GraspSetup, HoldTest};
 use crate::model::HandModel;
 use crate::refine::{ControllerConfig, ControllerKind};
+#[cfg(doc)]
+use crate::refine::{CostConfig, ForceConfig};
 use crate::runner::{TrialConfig, TrialOutcome};
 use crate::sim::{HandPlacement, ObjectShape, ObjectSpec, WorldConfig};
 use crate::tactile::SensorModel;
@@ -36,17 +38,19 @@ impl PoseSpec {
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct WorldSpec {
-    /// Time step, s (default 0.001).
+    /// Time step, s, in [1e-5, 0.01] ([`WorldConfig::dt`]).
     pub dt: f64,
-    /// Gravity, m/s² (default `[0, 0, -9.81]`).
+    /// Gravity, m/s², each component within ±100 ([`WorldConfig::gravity`]).
     pub gravity: [f64; 3],
-    /// Solver iterations (substeps) per step (default 1).
+    /// Solver iterations (substeps) per step, 1..=64 ([`WorldConfig::solver_iterations`]).
     pub solver_iterations: usize,
-    /// Inner PGS iterations per substep (default 4).
+    /// Inner PGS iterations per substep, 1..=64 ([`WorldConfig::pgs_iterations`]).
     pub pgs_iterations: usize,
-    /// Friction in the position-correction pass too (default false).
+    /// Friction in the position-correction pass too
+    /// ([`WorldConfig::friction_in_bias_pass`]).
     pub friction_in_bias_pass: bool,
-    /// Friction of the hand's surfaces (default 1.0; a contact uses min(hand, object)).
+    /// Friction of the hand's surfaces, in [0, 10]; a contact uses min(hand, object)
+    /// ([`WorldConfig::hand_friction`]).
     pub hand_friction: f64,
 }
 
@@ -132,7 +136,7 @@ pub struct ObjectSpecToml {
     pub shape: ShapeSpec,
     /// Mass, kg.
     pub mass: f64,
-    /// Friction coefficient (default 0.8).
+    /// Friction coefficient, in [0, 10] (default [`crate::sim::DEFAULT_FRICTION`]).
     #[serde(default = "default_friction")]
     pub friction: f64,
     /// Restitution (default 0).
@@ -215,7 +219,7 @@ impl ObjectSpecToml {
 }
 
 fn default_friction() -> f64 {
-    0.8
+    crate::sim::DEFAULT_FRICTION
 }
 
 /// `[grasp]`: the planned grasp and the closing phase.
@@ -234,13 +238,16 @@ pub struct GraspSpec {
     /// Instead of `pose`/`joints`: close each finger towards this named pose until its pad
     /// touches (by the tactile contact flag), then push `squeeze` m along the normals.
     pub close_toward: Option<String>,
-    /// Ramp time from the open pose to the grasp, s (default 0.3).
+    /// Ramp time from the open pose to the grasp, s, in [0, 60] (default
+    /// [`HoldTest::close_time`]).
     #[serde(default = "d_close")]
     pub close_time: f64,
-    /// Time closed on the table before it is removed, s (default 0.2).
+    /// Time closed on the table before it is removed, s, in [0, 60] (default
+    /// [`HoldTest::squeeze_time`]).
     #[serde(default = "d_squeeze")]
     pub squeeze_time: f64,
-    /// Settling time after the table is removed, s (default 0.5).
+    /// Settling time after the table is removed, s, in [0, 60] (default
+    /// [`HoldTest::settle_time`]).
     #[serde(default = "d_settle")]
     pub settle_time: f64,
     /// Where the plan comes from: `"model"`, the grasp as planned (the pads' first contacts
@@ -262,13 +269,13 @@ pub enum PlanSource {
 }
 
 fn d_close() -> f64 {
-    0.3
+    HoldTest::default().close_time
 }
 fn d_squeeze() -> f64 {
-    0.2
+    HoldTest::default().squeeze_time
 }
 fn d_settle() -> f64 {
-    0.5
+    HoldTest::default().settle_time
 }
 
 /// `[sensor]`: the sensor model of every pad: a named `preset` (default `ideal`: every
@@ -279,29 +286,29 @@ fn d_settle() -> f64 {
 pub struct SensorSpec {
     /// `ideal`, `capacitive_fingertip` or `magnetic_3axis` (default `ideal`).
     pub preset: Option<crate::tactile::SensorPreset>,
-    /// Relative gain spread.
+    /// Relative gain spread, ≥ 0 ([`SensorModel::gain_std`]).
     pub gain_std: Option<f64>,
-    /// White noise, Pa.
+    /// White noise, Pa, ≥ 0 ([`SensorModel::noise_std`]).
     pub noise_std: Option<f64>,
-    /// Bias drift, Pa/√s.
+    /// Bias drift, Pa/√s, ≥ 0 ([`SensorModel::drift_std`]).
     pub drift_std: Option<f64>,
-    /// Crosstalk fraction to each 4-neighbour.
+    /// Crosstalk fraction to each 4-neighbour, in [0, 0.25] ([`SensorModel::crosstalk`]).
     pub crosstalk: Option<f64>,
-    /// ADC bits (0 or absent with no preset: no quantisation).
+    /// ADC bits, 1..=32, 0 for none ([`SensorModel::adc_bits`]).
     pub adc_bits: Option<u32>,
-    /// ADC full scale, Pa (default 1e6).
+    /// ADC full scale, Pa, > 0 ([`SensorModel::full_scale`]).
     pub full_scale: Option<f64>,
-    /// Fraction of dead taxels.
+    /// Fraction of dead taxels, in [0, 1] ([`SensorModel::dead_fraction`]).
     pub dead_fraction: Option<f64>,
-    /// Fraction of stuck taxels.
+    /// Fraction of stuck taxels, in [0, 1] ([`SensorModel::stuck_fraction`]).
     pub stuck_fraction: Option<f64>,
-    /// Value of stuck taxels, Pa.
+    /// Value of stuck taxels, Pa, ≥ 0 ([`SensorModel::stuck_value`]).
     pub stuck_value: Option<f64>,
-    /// Sample every N physics steps (default 1).
+    /// Sample every N physics steps, 1..=10000 ([`SensorModel::rate_divisor`]).
     pub rate_divisor: Option<usize>,
-    /// Latency, samples.
+    /// Latency, samples, 0..=10000 ([`SensorModel::latency`]).
     pub latency: Option<usize>,
-    /// First-order lag time constant, s.
+    /// First-order lag time constant, s, ≥ 0 ([`SensorModel::lag_tau`]).
     pub lag_tau: Option<f64>,
     /// Override every pad's taxel rows (absent: the hand's).
     pub rows: Option<usize>,
@@ -348,74 +355,85 @@ impl SensorSpec {
     }
 }
 
-/// `[controller]`: which controller, and overrides of its defaults.
+/// `[controller]`: which controller, and overrides of its defaults. Each key overrides
+/// the runtime field named in its doc, where its unit, range and default are written (once).
 #[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct ControllerSpec {
-    /// `open-loop`, `grip`, `gradient`, `qp` or `qp-lesson` (default `qp`).
+    /// `open-loop`, `grip`, `gradient`, `qp` or `qp-lesson` ([`ControllerKind`], default
+    /// `qp`).
     #[serde(default)]
     pub name: ControllerKind,
-    /// Control rate divisor (default 10).
+    /// Control rate as a divisor of the physics rate ([`ControllerConfig::rate_divisor`]).
     pub rate_divisor: Option<usize>,
-    /// The prior belief μ̂ about the hand–object friction coefficient (default 0.8). A
-    /// belief, not the truth: the object's friction (`[object] friction`) never reaches
-    /// the estimator or the controller; μ̂ is refined online from the tactile evidence.
+    /// The prior belief μ̂ about the hand–object friction coefficient, in (0, 10]
+    /// ([`EstimatorConfig::mu`]). A belief, not the truth: the object's friction (`[object]
+    /// friction`) never reaches the estimator or the controller; μ̂ is refined online from
+    /// the tactile evidence.
     pub mu: Option<f64>,
-    /// Required slip margin (default 0.2).
+    /// Required slip margin ([`ControllerConfig::slip_margin`]).
     pub slip_margin: Option<f64>,
-    /// Trust region per tick, rad (default 0.01; `qp` 0.02).
+    /// Trust region per tick, rad: both [`ControllerConfig::trust_region`] and the `qp`
+    /// controller's [`ForceConfig::trust_region`].
     pub trust_region: Option<f64>,
-    /// QP regularisation λ (default 200).
+    /// Regularisation λ of the lesson's QP ([`CostConfig::lambda`]).
     pub lambda: Option<f64>,
-    /// Slip weight (default 10).
+    /// Slip weight ([`CostConfig::w_slip`]).
     pub w_slip: Option<f64>,
-    /// Position weight per pitch² (default 0.002).
+    /// Position weight per pitch² ([`CostConfig::w_pos`]).
     pub w_pos: Option<f64>,
-    /// Alignment weight (default 0.02).
+    /// Alignment weight ([`CostConfig::w_align`]).
     pub w_align: Option<f64>,
-    /// Gradient step α (default 0.00025).
+    /// Gradient step α, rad per unit of gradient ([`ControllerConfig::step_size`]).
     pub step_size: Option<f64>,
-    /// Grip push per tick, m (default 0.00025).
+    /// Grip push per tick, m ([`ControllerConfig::grip_step`]).
     pub grip_step: Option<f64>,
-    /// Balance band on/off (default on).
+    /// Balance band on/off ([`ControllerConfig::balance`]).
     pub balance: Option<bool>,
-    /// Stall detection window of the decision flow, control ticks (default 30: 0.3 s at
-    /// 100 Hz; 0 turns it off).
+    /// Stall detection window, control ticks; 0 turns it off
+    /// ([`ControllerConfig::stall_ticks`]).
     pub stall_ticks: Option<u32>,
-    /// Progress of the worst slip indicator a window must make (default 0.01).
+    /// Progress of the worst slip indicator a window must make
+    /// ([`ControllerConfig::stall_progress`]).
     pub stall_progress: Option<f64>,
     /// Rise of the worst slip indicator above its stall level that restarts refinement
-    /// (default 0.05).
+    /// ([`ControllerConfig::rearm_margin`]).
     pub rearm_margin: Option<f64>,
-    /// `qp`: friction margin asked of the predicted forces (default 0.3).
+    /// `qp`: friction margin asked of the predicted forces, in [0, 1)
+    /// ([`ForceConfig::cone_margin`]).
     pub cone_margin: Option<f64>,
-    /// `qp`: friction margin asked of a pad that slides or sits on its cone (default 0.5).
+    /// `qp`: friction margin asked of a pad that slides or sits on its cone, in [0, 1)
+    /// ([`ForceConfig::slip_cone_margin`]).
     pub slip_cone_margin: Option<f64>,
-    /// `qp`: refinement arms when a pad's friction use exceeds 1 − this (default 0.2).
+    /// `qp`: refinement arms when a pad's friction use exceeds 1 − this, in [0, 1)
+    /// ([`ForceConfig::arm_margin`]).
     pub arm_margin: Option<f64>,
-    /// `qp`: normal-force rate limit per pad, N/s.
+    /// `qp`: normal-force rate limit per pad, N/s ([`ForceConfig::force_rate`]).
     pub force_rate: Option<f64>,
-    /// `qp`: normal-force cap per pad, N (default 5).
+    /// `qp`: normal-force cap per pad, N ([`ForceConfig::force_cap`]).
     pub force_cap: Option<f64>,
-    /// `qp`: contact stiffness of the grasp model, N/m (default 5000).
+    /// `qp`: contact stiffness of the grasp model, N/m
+    /// ([`GraspModelConfig::contact_stiffness`](crate::refine::GraspModelConfig::contact_stiffness)).
     pub contact_stiffness: Option<f64>,
-    /// `qp`: learn the per-pad scale of the predicted force changes (default true).
+    /// `qp`: learn the per-pad scale of the predicted force changes
+    /// ([`ForceConfig::learn`]).
     pub learn_force_scale: Option<bool>,
-    /// `qp`: weight of the predicted object motion, per m² (default 1e6).
+    /// `qp`: weight of the predicted object motion, per m² ([`ForceConfig::w_move`]).
     pub w_move: Option<f64>,
     /// `qp`: meet a rising tangential load where it will be when the command arrives
-    /// (default true).
+    /// ([`ForceConfig::anticipate`]).
     pub anticipate: Option<bool>,
-    /// `qp`: weight of the normal-force changes, per N² (default 1).
+    /// `qp`: weight of the normal-force changes, per N² ([`ForceConfig::w_force`]).
     pub w_force: Option<f64>,
-    /// `qp`: weight of the tangential-force changes, per N² (default 1).
+    /// `qp`: weight of the tangential-force changes, per N² ([`ForceConfig::w_shift`]).
     pub w_shift: Option<f64>,
-    /// `qp`: weight of the commanded tangential fingertip motion, per m² (default 1e4).
+    /// `qp`: weight of the commanded tangential fingertip motion, per m²
+    /// ([`ForceConfig::w_slide`]).
     pub w_slide: Option<f64>,
     /// `qp`: largest commanded tangential fingertip motion per tangent axis per tick, m
-    /// (default 2e-4).
+    /// ([`ForceConfig::slide`]).
     pub slide: Option<f64>,
-    /// `qp`: regularisation of Δq, per rad² (default 1).
+    /// `qp`: regularisation of Δq, per rad² ([`ForceConfig::lambda`]).
     pub force_lambda: Option<f64>,
 }
 
@@ -689,7 +707,8 @@ pub struct Scenario {
     /// What it tests (free text).
     #[serde(default)]
     pub description: String,
-    /// Length of the main phase after the plan is recorded, s (default 2).
+    /// Length of the main phase after the plan is recorded, s, in (0, 3600] (default
+    /// [`TrialConfig::duration`]).
     #[serde(default = "d_duration")]
     pub duration: f64,
     /// Seed of the trial's random streams (default 0).
@@ -726,7 +745,7 @@ pub struct Scenario {
 }
 
 fn d_duration() -> f64 {
-    2.0
+    TrialConfig::default().duration
 }
 
 impl Scenario {

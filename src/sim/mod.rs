@@ -16,7 +16,7 @@ mod contacts;
 mod object;
 
 pub use contacts::{ContactPoint, GroundTruth, LinkContact, Other, PadContact, Unsensed};
-pub use object::{ObjectShape, ObjectSpec};
+pub use object::{DEFAULT_FRICTION, ObjectShape, ObjectSpec};
 
 use crate::convert::*;
 use crate::model::{Geometry, HandModel, JointKind};

@@ -159,15 +159,20 @@ pub struct ObjectSpec {
     pub pose: Isometry3<f64>,
 }
 
+/// The friction coefficient of an object that does not say (0.8: rubber-like pads on
+/// plastic); also the estimator's prior belief μ̂ (`EstimatorConfig::mu`).
+pub const DEFAULT_FRICTION: f64 = 0.8;
+
 impl ObjectSpec {
-    /// A box of the given full size (m) and mass (kg), friction 0.8, at the origin.
+    /// A box of the given full size (m) and mass (kg), friction [`DEFAULT_FRICTION`], at
+    /// the origin.
     pub fn cube(size: f64, mass: f64) -> Self {
         ObjectSpec {
             shape: ObjectShape::Box {
                 half_extents: Vector3::repeat(size / 2.0),
             },
             mass,
-            friction: 0.8,
+            friction: DEFAULT_FRICTION,
             restitution: 0.0,
             pose: Isometry3::identity(),
         }
