@@ -6,7 +6,6 @@
 //! change that is meant to alter results re-records them with `TG_BLESS=1 cargo test --release
 //! --test recorded_outputs` and says so in its commit.
 
-
 use crate::common::{tg, tmp_dir};
 use std::path::{Path, PathBuf};
 

@@ -1,7 +1,7 @@
 //! Issue 5 (first part): the scenario file, `scenario` and `validate` through the binary.
 
-use std::path::{Path, PathBuf};
 use crate::common::tg;
+use std::path::{Path, PathBuf};
 
 fn tmp() -> PathBuf {
     crate::common::tmp_dir("sc")

@@ -1,7 +1,6 @@
 //! Issue 5: thousands of random mutations of the shipped scenarios never panic the parser
 //! or the validator; every error is one line that names the file.
 
-
 use crate::common::mutate;
 use rand::{RngExt, SeedableRng, rngs::StdRng};
 use std::path::Path;

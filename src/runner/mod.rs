@@ -1,0 +1,114 @@
+//! The closed loop of one trial: close the hand on the object, settle, record the plan,
+//! then run the perturbation timeline with a controller in the loop, and score it.
+//!
+//! Per physics step: physics → ground truth → taxel synthesis → sensors → estimates
+//! (averaged over the control period). Per control tick: decide → solve → move the joint
+//! targets. Ground truth feeds the synthesis and the metrics, never the controller.
+
+mod accum;
+mod closing;
+mod outcome;
+mod trial;
+
+pub use crate::timeline::Perturbation;
+pub use outcome::{HoldFigures, TickRecord, TrialOutcome};
+pub use trial::Trial;
+
+use crate::estimate::{EstimatorConfig, SlipDetectorConfig};
+use crate::grasp::{GraspSetup, HoldTest};
+use crate::model::HandModel;
+use crate::outcome::OutcomeConfig;
+use crate::refine::Controller;
+use crate::sim::{SimError, WorldConfig};
+use crate::tactile::SensorModel;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// How long the minimum true margin must stay positive to count as recovered, s.
+pub const RECOVERY_HOLD: f64 = 0.2;
+
+/// The margin that counts as positive, N: a sliding contact sits exactly on the cone, where
+/// Rapier's friction clamp leaves a margin of rounding error.
+pub const RECOVERY_MARGIN: f64 = 0.01;
+
+/// Everything about a trial except the controller.
+#[derive(Clone, Debug)]
+pub struct TrialConfig {
+    /// Integration settings (the ground is added for the closing phase).
+    pub world: WorldConfig,
+    /// The sensor model of every pad.
+    pub sensor: SensorModel,
+    /// Estimator settings (`mu` is the prior of the friction belief).
+    pub estimator: EstimatorConfig,
+    /// The slip flag's settings.
+    pub slip_detector: SlipDetectorConfig,
+    /// Seed of the trial's random streams.
+    pub seed: u64,
+    /// Closing-phase timing (close, squeeze on the table, settle after the table goes).
+    pub closing: HoldTest,
+    /// Length of the main phase, s, > 0 (default 2).
+    pub duration: f64,
+    /// The timeline of the main phase (default none; see [`crate::timeline`]).
+    pub perturbations: Vec<Perturbation>,
+    /// How the outcome is judged (held, lost, dropped; true slip).
+    pub outcome: OutcomeConfig,
+    /// Keep every control tick's pressure readings in [`TrialOutcome::taxels`] (default
+    /// false).
+    pub record_taxels: bool,
+    /// More objects in the world besides the grasped one (obstacles, a second object
+    /// touching a pad); they are not scored (default none).
+    pub extra_objects: Vec<crate::sim::ObjectSpec>,
+}
+
+impl Default for TrialConfig {
+    fn default() -> Self {
+        TrialConfig {
+            world: WorldConfig::default(),
+            sensor: SensorModel::default(),
+            estimator: EstimatorConfig::default(),
+            slip_detector: SlipDetectorConfig::default(),
+            seed: 0,
+            closing: HoldTest::default(),
+            duration: 2.0,
+            perturbations: Vec::new(),
+            outcome: OutcomeConfig::default(),
+            record_taxels: false,
+            extra_objects: Vec::new(),
+        }
+    }
+}
+
+/// Runs one trial: [`Trial::start`], [`Trial::step`] to the end, [`Trial::finish`].
+pub fn run_trial(
+    hand: &HandModel,
+    setup: &GraspSetup,
+    cfg: &TrialConfig,
+    controller: &mut dyn Controller,
+) -> Result<TrialOutcome, SimError> {
+    run_trial_until(hand, setup, cfg, controller, &AtomicBool::new(false))
+}
+
+/// [`run_trial`], stopping early when `stop` is raised (checked before every physics
+/// step): the outcome then covers the main phase up to that step and is marked
+/// [`TrialOutcome::interrupted`].
+pub fn run_trial_until(
+    hand: &HandModel,
+    setup: &GraspSetup,
+    cfg: &TrialConfig,
+    controller: &mut dyn Controller,
+    stop: &AtomicBool,
+) -> Result<TrialOutcome, SimError> {
+    let mut trial = Trial::start(hand, setup, cfg, controller)?;
+    let mut interrupted = false;
+    loop {
+        if stop.load(Ordering::Relaxed) {
+            interrupted = !trial.is_over();
+            break;
+        }
+        if !trial.step()? {
+            break;
+        }
+    }
+    let mut outcome = trial.finish();
+    outcome.interrupted = interrupted;
+    Ok(outcome)
+}

@@ -1,0 +1,522 @@
+//! A trial in its main phase, one physics step at a time.
+
+use super::accum::Accum;
+use super::closing::close;
+use super::outcome::{HoldFigures, TickRecord, TrialOutcome, recovery_time};
+use super::{RECOVERY_MARGIN, TrialConfig};
+use crate::estimate::{ContactEstimate, FrictionBelief, Perception, SlipDetector};
+use crate::grasp::GraspSetup;
+use crate::metrics::{EstimationError, SETTLE_AFTER, Settling, SlipScore};
+use crate::model::HandModel;
+use crate::outcome::{EndState, GraspOutcome, SlipTracker};
+use crate::refine::{ControlInput, ControlOutput, ControlStatus, Controller, GraspPlan};
+use crate::sim::{GroundTruth, SimError, StepStatus, World};
+use crate::tactile::TactileSystem;
+use crate::timeline::Timeline;
+use nalgebra::Vector3;
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+/// A trial in its main phase, advanced one physics step at a time.
+///
+/// [`Trial::start`] builds the world, closes the hand on the object (open loop), tares the
+/// pads, removes the table, settles and records the plan. Each [`Trial::step`] then runs
+/// the timeline, one physics step, ground truth, taxel synthesis, the sensors and the
+/// estimators, and every `rate_divisor` steps a control tick and its record. Every buffer
+/// of the step is allocated in `start`: after it, the step itself allocates nothing (the
+/// physics engine and the QP solver aside; see `tests/no_alloc.rs`).
+pub struct Trial<'a> {
+    hand: &'a HandModel,
+    cfg: &'a TrialConfig,
+    controller: &'a mut dyn Controller,
+    world: World,
+    obj: usize,
+    tactile: TactileSystem,
+    perception: Perception,
+    truth: GroundTruth,
+    q: Vec<f64>,
+    targets: Vec<f64>,
+    dq: Vec<f64>,
+    plan: GraspPlan,
+    palm0: nalgebra::Isometry3<f64>,
+    obj0: nalgebra::Isometry3<f64>,
+    dt: f64,
+    rate: u64,
+    n_main: u64,
+    i: u64,
+    acc: Vec<Accum>,
+    belief: FrictionBelief,
+    detector: SlipDetector,
+    mean: Vec<ContactEstimate>,
+    errors: Vec<EstimationError>,
+    timeline: Timeline,
+    slip: Vec<SlipTracker>,
+    pads0: Vec<Vector3<f64>>,
+    finger_displacement: f64,
+    max_unsensed_force: f64,
+    ticks: Vec<TickRecord>,
+    tick_estimates: Vec<ContactEstimate>,
+    tick_errors: Vec<EstimationError>,
+    statuses: BTreeMap<ControlStatus, u64>,
+    max_slip: f64,
+    final_slip: f64,
+    gone: bool,
+    diverged: bool,
+    taxels: Vec<f32>,
+    max_taxels: usize,
+    perturb_times: Vec<f64>,
+    settle_windows: Vec<(f64, f64)>,
+    physics_time: f64,
+    control_time: f64,
+    sense_time: f64,
+    steps: u64,
+    started: Option<Instant>,
+    down: Vector3<f64>,
+    z0: f64,
+    max_drop: f64,
+    max_limit_violation: f64,
+}
+
+impl<'a> Trial<'a> {
+    /// Builds the world and runs the closing phase up to the plan (t = 0 of the main
+    /// phase).
+    pub fn start(
+        hand: &'a HandModel,
+        setup: &GraspSetup,
+        cfg: &'a TrialConfig,
+        controller: &'a mut dyn Controller,
+    ) -> Result<Trial<'a>, SimError> {
+        let timeline = Timeline::new(&cfg.perturbations, hand).map_err(SimError::Config)?;
+        let mut tactile = TactileSystem::new(hand, &cfg.sensor, cfg.seed)
+            .map_err(|e| SimError::Config(e.under("sensor")))?;
+        cfg.estimator
+            .validate()
+            .map_err(|e| SimError::Config(e.under("estimator")))?;
+        let mut perception = Perception::new(hand, &tactile.synth.pads, &cfg.estimator);
+        let mut world_cfg = cfg.world.clone();
+        world_cfg.ground.get_or_insert(Default::default());
+        let mut world = World::new(&world_cfg, hand, &setup.placement)?;
+        let obj = world.add_object(&setup.object)?;
+        for extra in &cfg.extra_objects {
+            world.add_object(extra)?;
+        }
+        let n = hand.num_joints();
+        let mut truth = GroundTruth::default();
+        let mut q = vec![0.0; n];
+        // Closing phase, open loop: ramp, squeeze on the table, tare, remove the table, settle.
+        let closed = close(
+            hand,
+            setup,
+            &cfg.closing,
+            &mut world,
+            &mut tactile,
+            &mut perception,
+            &mut truth,
+            &mut q,
+        )?;
+        let (diverged, max_limit_violation) = (closed.diverged, closed.max_limit_violation);
+        let dt = world.dt();
+        let steps = |t: f64| (t / dt).round() as u64;
+        cfg.outcome.validate()?;
+        let model_plan = if setup.plan_from_model {
+            setup.model_plan(hand)?
+        } else {
+            None
+        };
+        let plan = model_plan.unwrap_or_else(|| GraspPlan::from_estimates(perception.estimates()));
+        let down = nalgebra::Vector3::from(world_cfg.gravity)
+            .try_normalize(1e-12)
+            .unwrap_or(-Vector3::z());
+        let z0 = world.object_com(obj).coords.dot(&down);
+        let palm0 = world.palm_pose();
+        let obj0 = palm0.inverse() * world.object_pose(obj);
+        let pads0 = pad_origins(hand, &world);
+        let shear_pads = tactile
+            .synth
+            .pads
+            .iter()
+            .map(|p| p.grid.three_axis)
+            .collect();
+        let rate = controller.rate_divisor().max(1) as u64;
+        let n_main = steps(cfg.duration);
+        let targets: Vec<f64> = world.joint_targets().to_vec();
+        let pads = hand.pads.len();
+        let max_taxels = tactile
+            .synth
+            .pads
+            .iter()
+            .map(|p| p.layout.len())
+            .max()
+            .unwrap_or(0);
+        let n_ticks = (n_main / rate + 1) as usize;
+        let settle_windows = timeline.settled_windows(SETTLE_AFTER);
+        let perturb_times = timeline.starts();
+        Ok(Trial {
+            hand,
+            cfg,
+            controller,
+            world,
+            obj,
+            tactile,
+            perception,
+            truth,
+            q,
+            dq: vec![0.0; n],
+            targets,
+            plan,
+            palm0,
+            obj0,
+            dt,
+            rate,
+            n_main,
+            i: 0,
+            acc: vec![Accum::default(); pads],
+            belief: FrictionBelief::new(cfg.estimator.mu, shear_pads),
+            detector: SlipDetector::new(cfg.slip_detector, pads),
+            mean: vec![ContactEstimate::default(); pads],
+            errors: vec![EstimationError::default(); pads],
+            timeline,
+            slip: vec![SlipTracker::default(); pads],
+            pads0,
+            finger_displacement: 0.0,
+            max_unsensed_force: 0.0,
+            ticks: Vec::with_capacity(n_ticks),
+            tick_estimates: Vec::with_capacity(n_ticks * pads),
+            tick_errors: Vec::with_capacity(n_ticks * pads),
+            statuses: BTreeMap::new(),
+            max_slip: 0.0,
+            final_slip: 0.0,
+            gone: false,
+            diverged,
+            taxels: if cfg.record_taxels {
+                Vec::with_capacity(n_ticks * pads * max_taxels)
+            } else {
+                Vec::new()
+            },
+            max_taxels,
+            perturb_times,
+            settle_windows,
+            physics_time: 0.0,
+            control_time: 0.0,
+            sense_time: 0.0,
+            steps: 0,
+            started: None,
+            down,
+            z0,
+            max_drop: 0.0,
+            max_limit_violation,
+        })
+    }
+
+    /// Whether the trial is over (its duration reached, the object gone beyond `stop_distance`, or the physics
+    /// diverged).
+    pub fn is_over(&self) -> bool {
+        self.diverged || self.gone || self.i >= self.n_main
+    }
+
+    /// The plan recorded at the end of the closing phase.
+    pub fn plan(&self) -> &GraspPlan {
+        &self.plan
+    }
+
+    /// One physics step of the main phase (and a control tick when it is due). Returns
+    /// whether there are more steps to run.
+    pub fn step(&mut self) -> Result<bool, SimError> {
+        if self.is_over() {
+            return Ok(false);
+        }
+        self.started.get_or_insert_with(Instant::now);
+        let (dt, i) = (self.dt, self.i);
+        let t = i as f64 * dt;
+        self.i += 1;
+        self.timeline.apply(
+            t,
+            dt,
+            &self.palm0,
+            &mut self.world,
+            self.obj,
+            &mut self.tactile,
+        )?;
+        let Some(stepped_at) = self.physics() else {
+            return Ok(false);
+        };
+        let slip = self.sense(stepped_at);
+        if slip > self.cfg.outcome.stop_distance {
+            self.gone = true;
+            return Ok(false);
+        }
+        if (i + 1) % self.rate == 0 {
+            let (out, control_us) = self.control(t + dt)?;
+            self.record(t + dt, slip, out, control_us);
+        }
+        Ok(!self.is_over())
+    }
+
+    /// Physics: one step of the world, with the drop and joint-limit figures. Returns when
+    /// it ended (for the sensing time), `None` when the physics diverged.
+    fn physics(&mut self) -> Option<Instant> {
+        let t0 = Instant::now();
+        let status = self.world.step();
+        let t1 = Instant::now();
+        self.physics_time += (t1 - t0).as_secs_f64();
+        self.steps += 1;
+        self.max_limit_violation = self
+            .max_limit_violation
+            .max(self.world.max_limit_violation());
+        let drop = self.world.object_com(self.obj).coords.dot(&self.down) - self.z0;
+        self.max_drop = self.max_drop.max(drop);
+        if status == StepStatus::Diverged {
+            self.diverged = true;
+            return None;
+        }
+        Some(t1)
+    }
+
+    /// Sensing: ground truth, true slip, taxel synthesis, the sensors and the estimators
+    /// (accumulated over the control period). Returns the object's displacement in the palm
+    /// frame since t = 0, m.
+    fn sense(&mut self, stepped_at: Instant) -> f64 {
+        let (world, obj, dt) = (&mut self.world, self.obj, self.dt);
+        world.ground_truth_into(&mut self.truth);
+        for (s, pc) in self.slip.iter_mut().zip(&self.truth.pads) {
+            let c = &pc.contact;
+            let touching = pc.in_contact && c.normal_force > 0.0;
+            // Motion well inside the friction cone is the solver's compliance, not slip.
+            let v =
+                if self
+                    .cfg
+                    .outcome
+                    .on_cone(c.tangential_force.norm(), c.normal_force, c.friction)
+                {
+                    c.slip_velocity
+                } else {
+                    Vector3::zeros()
+                };
+            s.step(&self.cfg.outcome, touching, &v, dt);
+        }
+        self.tactile.step(world, &self.truth);
+        world.read_joint_positions(&mut self.q);
+        let est = self.perception.update(&self.q, self.tactile.readings());
+        for (a, e) in self.acc.iter_mut().zip(est) {
+            a.add(e);
+        }
+        let palm = world.palm_pose();
+        let rel = palm.inverse() * world.object_pose(obj);
+        let slip = (rel.translation.vector - self.obj0.translation.vector).norm();
+        self.max_slip = self.max_slip.max(slip);
+        self.final_slip = slip;
+        self.sense_time += stepped_at.elapsed().as_secs_f64();
+        slip
+    }
+
+    /// Control: the period's mean estimates, the friction belief and the slip flag, then the
+    /// controller's change of the joint targets, applied. Returns what it did and its wall
+    /// time, s.
+    fn control(&mut self, time: f64) -> Result<(ControlOutput, f64), SimError> {
+        let mu = self.belief.mu;
+        for (m, a) in self.mean.iter_mut().zip(self.acc.iter_mut()) {
+            *m = a.take(mu);
+        }
+        self.belief.observe(&mut self.mean);
+        self.detector.update(&mut self.mean);
+        let input = ControlInput {
+            time,
+            q: &self.q,
+            targets: &self.targets,
+            period: self.dt * self.rate as f64,
+            contacts: &self.mean,
+            plan: &self.plan,
+        };
+        let tc = Instant::now();
+        let out = self.controller.control(&input, &mut self.dq);
+        let us = tc.elapsed().as_secs_f64();
+        self.control_time += us;
+        *self.statuses.entry(out.status).or_insert(0) += 1;
+        // The controller promises finite values; do not trust it with the hand.
+        if !self.dq.iter().all(|v| v.is_finite()) {
+            self.dq.fill(0.0);
+        }
+        for j in 0..self.dq.len() {
+            self.targets[j] += self.dq[j];
+        }
+        self.world.set_joint_targets(&self.targets)?;
+        self.targets.copy_from_slice(self.world.joint_targets());
+        Ok((out, us))
+    }
+
+    /// Record: the tick's true margins, estimation errors, fingertip motion and (when
+    /// asked) the taxel readings.
+    fn record(&mut self, time: f64, slip: f64, out: ControlOutput, control_s: f64) {
+        let world = &self.world;
+        let palm = world.palm_pose();
+        let mut min_true_margin = f64::INFINITY;
+        let unsensed = self.truth.unsensed_on(self.obj).normal_force;
+        self.max_unsensed_force = self.max_unsensed_force.max(unsensed);
+        let mut moved = 0.0;
+        let mut planned = 0;
+        for (p, pad) in self.hand.pads.iter().enumerate() {
+            if self.plan.c_des[p].is_some() {
+                let now = palm.inverse() * (world.body_pose(pad.body) * pad.pose_in_body);
+                moved += (now.translation.vector - self.pads0[p]).norm();
+                planned += 1;
+            }
+        }
+        if planned > 0 {
+            self.finger_displacement = self.finger_displacement.max(moved / planned as f64);
+        }
+        for p in 0..self.mean.len() {
+            let mut e = EstimationError::of(&self.mean[p], &self.truth.pads[p], &palm);
+            e.true_slip = self.slip[p].take_period();
+            if self.plan.c_des[p].is_some() && self.truth.pads[p].in_contact {
+                min_true_margin = min_true_margin.min(e.true_gamma);
+            }
+            self.errors[p] = e;
+        }
+        let min_true_margin = if min_true_margin.is_finite() {
+            min_true_margin
+        } else {
+            0.0
+        };
+        if self.cfg.record_taxels {
+            for r in self.tactile.readings() {
+                let p = r.pressure();
+                self.taxels.extend(p.iter().map(|v| *v as f32));
+                self.taxels
+                    .extend(std::iter::repeat_n(f32::NAN, self.max_taxels - p.len()));
+            }
+        }
+        self.tick_estimates.extend_from_slice(&self.mean);
+        self.tick_errors.extend_from_slice(&self.errors);
+        self.ticks.push(TickRecord {
+            time,
+            slip,
+            min_true_margin,
+            cost: out.cost,
+            dq_norm: self.dq.iter().map(|v| v * v).sum::<f64>().sqrt(),
+            status: out.status,
+            control_us: control_s * 1e6,
+        });
+    }
+
+    /// Scores the trial.
+    pub fn finish(self) -> TrialOutcome {
+        let mut mask = 0u64;
+        for (o, c) in &self.truth.points {
+            if *o == self.obj && c.normal_force() > 0.0 {
+                mask |= c.pads;
+            }
+        }
+        let end = EndState {
+            diverged: self.diverged,
+            pads_in_contact: mask.count_ones() as usize,
+            unsensed_contacts: self.truth.unsensed_on(self.obj).count,
+            displacement: self.final_slip,
+        };
+        let outcome = self.cfg.outcome.classify(&end);
+        let slip_score = SlipScore::of(
+            &self.tick_errors,
+            self.hand.pads.len(),
+            self.dt * self.rate as f64,
+        );
+        let palm_inv = self.world.palm_pose().inverse();
+        let errs: Vec<f64> = self
+            .plan
+            .c_des
+            .iter()
+            .zip(&self.truth.pads)
+            .filter_map(|(c, t)| {
+                let c = c.as_ref()?;
+                (t.in_contact && t.contact.normal_force > 0.0)
+                    .then(|| (palm_inv * t.contact.point - c).norm())
+            })
+            .collect();
+        let plan_error = (!errs.is_empty()).then(|| errs.iter().sum::<f64>() / errs.len() as f64);
+        let recovered = self
+            .perturb_times
+            .iter()
+            .map(|&tp| recovery_time(&self.ticks, tp))
+            .collect();
+        let pads = self.hand.pads.len();
+        let settling = {
+            let times: Vec<f64> = self.ticks.iter().map(|t| t.time).collect();
+            let margins: Vec<f64> = self.ticks.iter().map(|t| t.min_true_margin).collect();
+            let forces: Vec<Vec<f64>> = (0..pads)
+                .filter(|p| self.plan.c_des[*p].is_some())
+                .map(|p| {
+                    (0..self.ticks.len())
+                        .map(|k| self.tick_errors[k * pads + p].true_f_n)
+                        .collect()
+                })
+                .collect();
+            Settling::measure(
+                &times,
+                &margins,
+                &forces,
+                &self.settle_windows,
+                RECOVERY_MARGIN,
+            )
+        };
+        let final_drop = self.world.object_com(self.obj).coords.dot(&self.down) - self.z0;
+        let hold = HoldFigures {
+            max_drop: self.max_drop.max(final_drop),
+            final_drop,
+            max_limit_violation: self.max_limit_violation,
+            hand_normal_force: self.truth.links.iter().map(|l| l.normal_force).sum(),
+            hand_force: self.truth.hand_force_on(self.obj).norm(),
+        };
+        TrialOutcome {
+            interrupted: false,
+            hold,
+            settling,
+            controller: self.controller.name().to_string(),
+            outcome,
+            held: outcome == GraspOutcome::Held,
+            dropped: outcome == GraspOutcome::Dropped,
+            diverged: outcome == GraspOutcome::Diverged,
+            pads_in_contact: end.pads_in_contact,
+            unsensed_contacts: end.unsensed_contacts,
+            max_unsensed_force: self.max_unsensed_force,
+            max_slip: self.max_slip,
+            contact_slip: self.slip.iter().map(|s| s.distance).fold(0.0, f64::max),
+            finger_displacement: self.finger_displacement,
+            final_slip: self.final_slip,
+            margin_recovered_at: recovered,
+            statuses: self.statuses,
+            slip_confusion: slip_score.confusion,
+            slip_score,
+            mu_belief: self.belief.mu,
+            plan_error,
+            ticks: self.ticks,
+            tick_estimates: self.tick_estimates,
+            tick_errors: self.tick_errors,
+            pads,
+            steps: self.steps,
+            wall_time: self.started.map_or(0.0, |s| s.elapsed().as_secs_f64()),
+            physics_time: self.physics_time,
+            sense_time: self.sense_time,
+            control_time: self.control_time,
+            taxels: self.taxels,
+            taxel_shape: (pads, self.max_taxels),
+            taxel_grids: self
+                .tactile
+                .synth
+                .pads
+                .iter()
+                .map(|p| (p.layout.rows, p.layout.cols))
+                .collect(),
+        }
+    }
+}
+
+/// Every pad origin in the palm frame, m.
+fn pad_origins(hand: &HandModel, world: &World) -> Vec<Vector3<f64>> {
+    let palm_inv = world.palm_pose().inverse();
+    hand.pads
+        .iter()
+        .map(|p| {
+            (palm_inv * (world.body_pose(p.body) * p.pose_in_body))
+                .translation
+                .vector
+        })
+        .collect()
+}
