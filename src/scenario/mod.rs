@@ -6,10 +6,15 @@
 //! valid key for a misspelt one).
 
 mod builtin;
+mod checks;
+mod compile;
+mod expect;
 mod montecarlo;
 mod spec;
 
 pub use builtin::{Builtin, BuiltinRun};
+pub use compile::to_object;
+pub use expect::{Check, ExpectSpec, MarginAfter, SlipDetectionExpect};
 pub use montecarlo::{DistKind, Draw, MonteCarloSpec, ParamSpec, Sampler, trial_seed};
 pub use spec::*;
 
