@@ -94,7 +94,10 @@ fn qp_tick(c: &mut Criterion) {
             }
         })
     });
-    let (per_solve, [lo, mid, hi]) = tactile_grasp::bench::qp_replay_us(&qps, &chains, 5);
+    let tactile_grasp::bench::ReplayTiming {
+        solve_us: per_solve,
+        iterations: [lo, mid, hi],
+    } = tactile_grasp::bench::qp_replay_us(&qps, &chains, 5);
     println!(
         "qp_solve/default_scenario: median {per_solve:.1} us per solve, iterations {lo}-{hi} (median {mid})"
     );

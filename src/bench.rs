@@ -313,15 +313,24 @@ impl QpFixture {
     }
 }
 
-/// Median QP control tick (linearise, assemble, Clarabel solve) of the four-finger hand on
-/// the [`QpFixture`], µs; the Clarabel solve alone on the same data, µs; and the status of
-/// the solve.
+/// The lesson's QP tick timed on the [`QpFixture`] ([`qp_tick_us`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct QpTickTiming {
+    /// Median control tick (linearise, assemble, Clarabel solve), µs.
+    pub tick_us: f64,
+    /// Median Clarabel solve alone on the same data, µs.
+    pub solve_us: f64,
+    /// What the tick did.
+    pub status: crate::refine::ControlStatus,
+}
+
+/// Times the lesson's QP control tick of the four-finger hand on the [`QpFixture`].
 pub fn qp_tick_us(
     hand: &HandModel,
     world: &mut World,
     balance: bool,
     samples: usize,
-) -> (f64, f64, crate::refine::ControlStatus) {
+) -> QpTickTiming {
     use crate::refine::{Controller, QpController};
     let fx = QpFixture::new(hand, world);
     let cfg = ControllerConfig {
@@ -341,7 +350,11 @@ pub fn qp_tick_us(
     let solve = time_us(samples, 20, || {
         black_box(solver.solve(&data).iterations);
     });
-    (us, solve, status)
+    QpTickTiming {
+        tick_us: us,
+        solve_us: solve,
+        status,
+    }
 }
 
 /// Wraps the `qp` controller and keeps a copy of every QP it solves (for replaying a real
@@ -411,14 +424,22 @@ pub fn scenario_qps(path: &Path) -> Result<RecordedQps, BenchError> {
     })
 }
 
+/// Recorded QPs replayed on the solver alone ([`qp_replay_us`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ReplayTiming {
+    /// Median solve time, µs.
+    pub solve_us: f64,
+    /// The smallest, median and largest iteration counts of the first round.
+    pub iterations: [u32; 3],
+}
+
 /// Replays recorded QPs on one solver (as the controller uses it: one solver, updated in
-/// place), `rounds` times: median solve time, µs, and the smallest, median and largest
-/// iteration counts of the first round.
+/// place), `rounds` times.
 pub fn qp_replay_us(
     qps: &[crate::refine::QpData],
     chains: &[Vec<usize>],
     rounds: usize,
-) -> (f64, [u32; 3]) {
+) -> ReplayTiming {
     let n = qps.first().map_or(0, |d| d.g.len());
     let mut solver = crate::refine::LocalQp::new(n, chains.to_vec());
     let mut times = Vec::with_capacity(qps.len() * rounds);
@@ -436,8 +457,8 @@ pub fn qp_replay_us(
     iterations.sort_unstable();
     let at = |q: usize| iterations.get(q).copied().unwrap_or(0);
     let k = iterations.len();
-    (
-        median(&mut times),
-        [at(0), at(k / 2), at(k.saturating_sub(1))],
-    )
+    ReplayTiming {
+        solve_us: median(&mut times),
+        iterations: [at(0), at(k / 2), at(k.saturating_sub(1))],
+    }
 }

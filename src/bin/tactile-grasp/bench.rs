@@ -87,7 +87,11 @@ pub fn run(a: Args) -> Result<bool, CliError> {
     );
 
     println!("== control");
-    let (qp_us, solve_us, st) = qp_tick_us(&four, &mut w4, true, samples);
+    let QpTickTiming {
+        tick_us: qp_us,
+        solve_us,
+        status: st,
+    } = qp_tick_us(&four, &mut w4, true, samples);
     row(
         "QP tick: linearise + assemble + Clarabel solve (16 DOF)",
         qp_us,
@@ -102,10 +106,13 @@ pub fn run(a: Args) -> Result<bool, CliError> {
         solve_us,
         format!("{:.0}% of the tick", 100.0 * solve_us / qp_us),
     );
-    let (qp_nb, _, _) = qp_tick_us(&four, &mut w4, false, samples);
+    let qp_nb = qp_tick_us(&four, &mut w4, false, samples).tick_us;
     row("QP tick without the balance band", qp_nb, String::new());
     let RecordedQps { qps, chains } = scenario_qps(scenario)?;
-    let (replay, [lo, mid, hi]) = qp_replay_us(&qps, &chains, if quick { 1 } else { 5 });
+    let ReplayTiming {
+        solve_us: replay,
+        iterations: [lo, mid, hi],
+    } = qp_replay_us(&qps, &chains, if quick { 1 } else { 5 });
     row(
         &format!(
             "Clarabel solve, the {} QPs of the default scenario",
