@@ -151,7 +151,7 @@ impl Study {
         let spec = match d.scenario {
             Ok(s) => s,
             Err(e) => {
-                rec.invalid = Some(e);
+                rec.invalid = Some(e.to_string());
                 return rec;
             }
         };

@@ -15,7 +15,7 @@ mod spec;
 pub use builtin::{Builtin, BuiltinRun};
 pub use compile::to_object;
 pub use expect::{Check, ExpectSpec, MarginAfter, SlipDetectionExpect};
-pub use montecarlo::{DistKind, Draw, MonteCarloSpec, ParamSpec, Sampler, trial_seed};
+pub use montecarlo::{DistKind, Draw, InvalidDraw, MonteCarloSpec, ParamSpec, Sampler, trial_seed};
 pub use spec::*;
 
 use crate::model::{HandModel, ModelError};

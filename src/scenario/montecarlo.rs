@@ -148,7 +148,7 @@ pub struct MonteCarloSpec {
     /// Study seed when `--seed` is not given (default 0).
     #[serde(default)]
     pub seed: u64,
-    /// Controllers when `--controllers` is not given (default: all four).
+    /// Controllers when `--controllers` is not given (default: all five, each once).
     #[serde(default = "d_controllers")]
     pub controllers: Vec<ControllerKind>,
     /// Bins of each robustness curve (default 8; a choice gets one bin per value).
@@ -268,6 +268,23 @@ pub struct Sampler {
     integer: Vec<bool>,
 }
 
+/// Why a draw is not a valid scenario. Display is one line (recorded in `trials.jsonl`).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum InvalidDraw {
+    /// A distribution could not be sampled (a truncated normal rejected every draw).
+    #[error("{0}")]
+    Sample(String),
+    /// A drawn value could not be set at its path.
+    #[error("{0}")]
+    Path(String),
+    /// The scenario with the drawn values does not match the schema.
+    #[error("{0}")]
+    Schema(String),
+    /// A drawn value is out of its range.
+    #[error(transparent)]
+    Field(#[from] crate::validate::FieldError),
+}
+
 /// One trial's draw: the parameter values (in `[montecarlo.params]` order, after rounding)
 /// and the scenario they make.
 #[derive(Clone, Debug)]
@@ -277,7 +294,7 @@ pub struct Draw {
     /// The scenario's seed for this trial (sensor noise and every other stream).
     pub seed: u64,
     /// The scenario, validated; `Err`: why this draw is not a valid scenario.
-    pub scenario: Result<Scenario, String>,
+    pub scenario: Result<Scenario, InvalidDraw>,
 }
 
 /// SplitMix64's finaliser: a bijective 64-bit mix.
@@ -419,7 +436,7 @@ impl Sampler {
     }
 
     /// The scenario with the given values set (`None`: nominal), validated.
-    fn build(&self, vals: &[Option<f64>], seed: u64) -> Result<Scenario, String> {
+    fn build(&self, vals: &[Option<f64>], seed: u64) -> Result<Scenario, InvalidDraw> {
         let mut x = self.value.clone();
         for (k, v) in vals.iter().enumerate() {
             let Some(v) = *v else { continue };
@@ -428,13 +445,13 @@ impl Sampler {
             } else {
                 toml::Value::Float(v)
             };
-            set_at(&mut x, &self.paths[k], tv)?;
+            set_at(&mut x, &self.paths[k], tv).map_err(InvalidDraw::Path)?;
         }
-        let mut sc: Scenario = x
-            .try_into()
-            .map_err(|e: toml::de::Error| crate::model::one_line(&e.to_string()))?;
+        let mut sc: Scenario = x.try_into().map_err(|e: toml::de::Error| {
+            InvalidDraw::Schema(crate::model::one_line(&e.to_string()))
+        })?;
         sc.seed = seed;
-        sc.validate().map_err(|e| e.to_string())?;
+        sc.validate()?;
         Ok(sc)
     }
 
@@ -454,7 +471,7 @@ impl Sampler {
             }
         }
         let scenario = match failed {
-            Some(e) => Err(e),
+            Some(e) => Err(InvalidDraw::Sample(e)),
             None => {
                 let vals: Vec<Option<f64>> = values.iter().map(|v| Some(*v)).collect();
                 self.build(&vals, seed)
