@@ -505,9 +505,9 @@ fn a_diverging_hand_is_reported_diverged_and_never_passes() {
     assert_eq!(s["outcome"]["diverged"], true);
 }
 
-#[test]
-fn ctrl_c_writes_what_ran_marked_incomplete() {
-    let p = variant(|t| t.replace("duration = 2.0", "duration = 600.0"));
+/// Runs `p` and interrupts it after `ms`: (exit code, stderr, summary.json, rows of
+/// timeseries.csv).
+fn interrupted_run(p: &Path, ms: u64) -> (Option<i32>, String, serde_json::Value, u64) {
     let out = tmp().join("run");
     let child = std::process::Command::new(env!("CARGO_BIN_EXE_tactile-grasp"))
         .args([
@@ -520,22 +520,41 @@ fn ctrl_c_writes_what_ran_marked_incomplete() {
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    // Let it reach the main phase (the closing phase is 1 s of simulated time).
-    std::thread::sleep(std::time::Duration::from_millis(1500));
+    std::thread::sleep(std::time::Duration::from_millis(ms));
     // SAFETY: signalling our own child process.
     unsafe {
         libc::kill(child.id() as i32, libc::SIGINT);
     }
     let o = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(130), "{err}");
-    assert!(err.contains("marked incomplete"), "{err}");
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    (o.status.code(), err, s, csv.lines().count() as u64 - 1)
+}
+
+#[test]
+fn ctrl_c_writes_what_ran_marked_incomplete() {
+    // In the main phase (a 600 s trial).
+    let p = variant(|t| t.replace("duration = 2.0", "duration = 600.0"));
+    let (code, err, s, rows) = interrupted_run(&p, 1500);
+    assert_eq!(code, Some(130), "{err}");
+    assert!(err.contains("marked incomplete"), "{err}");
     assert_eq!(s["incomplete"], true);
     let ticks = s["outcome"]["control_ticks"].as_u64().unwrap();
     // Stopped early (a loaded machine may still have been closing the hand: 0 ticks).
     assert!(ticks < 60_000, "{ticks}");
-    let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
-    assert_eq!(csv.lines().count() as u64, ticks + 1);
+    assert_eq!(rows, ticks);
+    // In the closing phase (two minutes of closing at 1 ms: never over in 1.5 s).
+    let p = variant(|t| {
+        t.replace(
+            "pose = \"pinch_cube50\"",
+            "pose = \"pinch_cube50\"\nclose_time = 60.0\nsqueeze_time = 60.0",
+        )
+    });
+    let (code, err, s, rows) = interrupted_run(&p, 1500);
+    assert_eq!(code, Some(130), "{err}");
+    assert_eq!(s["incomplete"], true);
+    assert_eq!(s["outcome"]["control_ticks"], 0);
+    assert_eq!(rows, 0);
 }

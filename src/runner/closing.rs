@@ -8,6 +8,7 @@ use crate::model::HandModel;
 use crate::sim::{GroundTruth, SimError, StepStatus, World};
 use crate::tactile::TactileSystem;
 use nalgebra::DVector;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// How the closing phase ended.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -16,6 +17,8 @@ pub(super) struct Closed {
     pub diverged: bool,
     /// Largest joint-limit violation seen, rad.
     pub max_limit_violation: f64,
+    /// Stopped by the caller before its end.
+    pub interrupted: bool,
 }
 
 /// Runs the closing phase on `world` (object added, ground present), keeping the sensors,
@@ -30,6 +33,7 @@ pub(super) fn close(
     perception: &mut Perception,
     truth: &mut GroundTruth,
     q: &mut [f64],
+    stop: &AtomicBool,
 ) -> Result<Closed, SimError> {
     let n = hand.num_joints();
     let mut diverged = false;
@@ -55,7 +59,12 @@ pub(super) fn close(
         .collect();
     let mut touched_at: Vec<Option<f64>> = vec![None; hand.pads.len()];
     let mut targets_now = open.clone();
+    let mut interrupted = false;
     for i in 0..total_closing {
+        if stop.load(Ordering::Relaxed) {
+            interrupted = true;
+            break;
+        }
         if i < n_close {
             let s = (i + 1) as f64 / n_close as f64;
             match strategy {
@@ -108,5 +117,6 @@ pub(super) fn close(
     Ok(Closed {
         diverged,
         max_limit_violation,
+        interrupted,
     })
 }

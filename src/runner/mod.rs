@@ -97,7 +97,7 @@ pub fn run_trial_until(
     controller: &mut dyn Controller,
     stop: &AtomicBool,
 ) -> Result<TrialOutcome, SimError> {
-    let mut trial = Trial::start(hand, setup, cfg, controller)?;
+    let mut trial = Trial::start_until(hand, setup, cfg, controller, stop)?;
     let mut interrupted = false;
     loop {
         if stop.load(Ordering::Relaxed) {
@@ -109,6 +109,6 @@ pub fn run_trial_until(
         }
     }
     let mut outcome = trial.finish();
-    outcome.interrupted = interrupted;
+    outcome.interrupted |= interrupted;
     Ok(outcome)
 }

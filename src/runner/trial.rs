@@ -15,6 +15,7 @@ use crate::tactile::TactileSystem;
 use crate::timeline::Timeline;
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
+use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 /// A trial in its main phase, advanced one physics step at a time.
@@ -75,6 +76,8 @@ pub struct Trial<'a> {
     z0: f64,
     max_drop: f64,
     max_limit_violation: f64,
+    /// Stopped by the caller (in the closing phase, or by `run_trial_until`).
+    interrupted: bool,
 }
 
 impl<'a> Trial<'a> {
@@ -85,6 +88,19 @@ impl<'a> Trial<'a> {
         setup: &GraspSetup,
         cfg: &'a TrialConfig,
         controller: &'a mut dyn Controller,
+    ) -> Result<Trial<'a>, SimError> {
+        Self::start_until(hand, setup, cfg, controller, &AtomicBool::new(false))
+    }
+
+    /// [`Trial::start`], with a closing phase that stops when `stop` is raised (checked
+    /// before every physics step): the trial is then over before its main phase and its
+    /// outcome is marked [`TrialOutcome::interrupted`].
+    pub fn start_until(
+        hand: &'a HandModel,
+        setup: &GraspSetup,
+        cfg: &'a TrialConfig,
+        controller: &'a mut dyn Controller,
+        stop: &AtomicBool,
     ) -> Result<Trial<'a>, SimError> {
         let timeline = Timeline::new(&cfg.perturbations, hand).map_err(SimError::Config)?;
         let mut tactile = TactileSystem::new(hand, &cfg.sensor, cfg.seed)
@@ -113,6 +129,7 @@ impl<'a> Trial<'a> {
             &mut perception,
             &mut truth,
             &mut q,
+            stop,
         )?;
         let (diverged, max_limit_violation) = (closed.diverged, closed.max_limit_violation);
         let dt = world.dt();
@@ -205,13 +222,14 @@ impl<'a> Trial<'a> {
             z0,
             max_drop: 0.0,
             max_limit_violation,
+            interrupted: closed.interrupted,
         })
     }
 
     /// Whether the trial is over (its duration reached, the object gone beyond `stop_distance`, or the physics
     /// diverged).
     pub fn is_over(&self) -> bool {
-        self.diverged || self.gone || self.i >= self.n_main
+        self.diverged || self.gone || self.interrupted || self.i >= self.n_main
     }
 
     /// The plan recorded at the end of the closing phase.
@@ -465,7 +483,7 @@ impl<'a> Trial<'a> {
             hand_force: self.truth.hand_force_on(self.obj).norm(),
         };
         TrialOutcome {
-            interrupted: false,
+            interrupted: self.interrupted,
             hold,
             settling,
             controller: self.controller.name().to_string(),
