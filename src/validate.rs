@@ -182,6 +182,20 @@ pub fn count_within<T: PartialOrd + Display + Copy>(
     }
 }
 
+/// `Ok` when no entry of `v` repeats an earlier one; else the error at `key.i` of the
+/// first repeat (`'qp' is listed twice`).
+pub fn distinct<T: PartialEq + Display>(v: &[T], key: &str) -> Result<(), FieldError> {
+    for (i, x) in v.iter().enumerate() {
+        if v[..i].contains(x) {
+            return Err(FieldError::new(
+                format!("{key}.{i}"),
+                format!("'{x}' is listed twice (each runs once)"),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// A number for a message: plain when moderate, in exponent form when huge or tiny
 /// (`1e30`, not thirty-one digits).
 pub fn show(v: f64) -> String {
@@ -302,6 +316,8 @@ mod tests {
         assert!(bounded3(&[1.0, -2.0, 3.0], 3.0, "k", "a", "N").is_ok());
         assert!(bounded3(&[1.0, -3.5, 3.0], 3.0, "k", "a", "N").is_err());
         assert!(count_within(0usize, 1, 64, "k").is_err());
+        assert_eq!(distinct(&["a", "b", "a"], "k").unwrap_err().key, "k.2");
+        assert!(distinct(&["a", "b"], "k").is_ok());
     }
 
     #[test]

@@ -49,15 +49,7 @@ impl RunOptions {
         if self.controllers.is_empty() {
             return Err(FieldError::new("controllers", "expected at least one"));
         }
-        for (i, c) in self.controllers.iter().enumerate() {
-            if self.controllers[..i].contains(c) {
-                return Err(FieldError::new(
-                    "controllers",
-                    format!("'{c}' is listed twice (each controller runs once per trial)"),
-                ));
-            }
-        }
-        Ok(())
+        crate::validate::distinct(&self.controllers, "controllers")
     }
 }
 

@@ -339,14 +339,8 @@ impl Sampler {
                 "expected at least one controller".into(),
             ));
         }
-        for (i, c) in mc.controllers.iter().enumerate() {
-            if mc.controllers[..i].contains(c) {
-                return Err(err(
-                    &["montecarlo", "controllers", &i.to_string()],
-                    format!("'{c}' is listed twice (each controller runs once per trial)"),
-                ));
-            }
-        }
+        crate::validate::distinct(&mc.controllers, "montecarlo.controllers")
+            .map_err(|e| ScenarioError::field(file, text, e))?;
         let mut base = spec.clone();
         base.montecarlo = None;
         let value = toml::Value::try_from(&base).map_err(|e| {

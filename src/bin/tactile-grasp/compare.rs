@@ -26,14 +26,8 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> Result<bool, CliError> {
-    for (i, c) in a.controllers.iter().enumerate() {
-        if a.controllers[..i].contains(c) {
-            return Err(CliError::flag(
-                "--controllers",
-                format!("'{c}' is listed twice"),
-            ));
-        }
-    }
+    tactile_grasp::validate::distinct(&a.controllers, "controllers")
+        .map_err(|e| CliError::flag("--controllers", e.message))?;
     let setup = Builtin::FourFingerCube;
     let file = setup.hand_file();
     let hand = HandModel::load(&file)?;

@@ -66,3 +66,29 @@ impl CliError {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bad_input_exits_2_a_failed_run_3_an_interrupt_130() {
+        let input = CliError::flag("--payload", "expected a value in [0, 10] kg, got 11");
+        assert_eq!(input.exit_code(), 2);
+        assert_eq!(
+            input.to_string(),
+            "--payload: expected a value in [0, 10] kg, got 11"
+        );
+        let run = CliError::Run(RunError::Panicked {
+            path: "s.toml".into(),
+            message: "boom".into(),
+        });
+        assert_eq!(run.exit_code(), 3);
+        assert_eq!(
+            CliError::Sim(SimError::NonFinite { what: "palm pose" }).exit_code(),
+            3
+        );
+        assert_eq!(CliError::Failed("some could not run".into()).exit_code(), 3);
+        assert_eq!(CliError::Interrupted.exit_code(), 130);
+    }
+}

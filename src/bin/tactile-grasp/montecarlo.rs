@@ -59,14 +59,8 @@ pub fn run(a: Args) -> Result<bool, CliError> {
     let study = Study::load(&path)?;
     let mc = &study.sampler.spec;
     let controllers = a.controllers.unwrap_or_else(|| mc.controllers.clone());
-    for (i, c) in controllers.iter().enumerate() {
-        if controllers[..i].contains(c) {
-            return Err(CliError::flag(
-                "--controllers",
-                format!("'{c}' is listed twice (each controller runs once per trial)"),
-            ));
-        }
-    }
+    tactile_grasp::validate::distinct(&controllers, "controllers")
+        .map_err(|e| CliError::flag("--controllers", e.message))?;
     let stem = path
         .file_stem()
         .and_then(|s| s.to_str())
