@@ -558,3 +558,30 @@ fn ctrl_c_writes_what_ran_marked_incomplete() {
     assert_eq!(s["outcome"]["control_ticks"], 0);
     assert_eq!(rows, 0);
 }
+
+#[test]
+fn validate_prints_the_loaders_warnings() {
+    let (code, out, err) = tg(&["validate", "scenarios/allegro.toml"]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(
+        err.lines()
+            .any(|l| l.starts_with("warning:") && l.contains("no <inertial>")),
+        "{err}"
+    );
+    assert!(out.contains("ok"), "{out}");
+}
+
+#[test]
+fn a_device_named_as_the_object_mesh_is_refused_at_once() {
+    let p = variant(|t| {
+        t.replace(
+            "shape = { type = \"box\", size = [0.05, 0.05, 0.05] }",
+            "shape = { type = \"mesh\", file = \"/dev/zero\" }",
+        )
+    });
+    let e = bad(&p);
+    assert!(
+        e.contains("object.shape.file") && e.contains("not a regular file"),
+        "{e}"
+    );
+}
