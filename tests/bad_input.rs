@@ -460,3 +460,27 @@ fn links_without_collision_geometry_are_a_warning() {
         hand.warnings
     );
 }
+
+// Issue 15, part 1: a pad lies on its link.
+
+#[test]
+fn a_pad_off_its_links_surface_is_refused_and_one_on_it_loads() {
+    // Link 'a' is a 2 x 2 x 5 cm box centred on its origin: its top face is at z = 25 mm.
+    let pad = |z: f64| {
+        format!(
+            "[[pads]]\nname = \"tip\"\nlink = \"a\"\nshape = {{ type = \"flat\", size = [0.01, 0.01] }}\norigin = {{ xyz = [0.0, 0.0, {z}] }}\n"
+        )
+    };
+    let urdf = robot(&joint("j", "palm", "a", AXIS_LIMIT));
+    let hand = HandModel::load(setup(&urdf, &pad(0.025)).join("hand.toml")).unwrap();
+    assert_eq!(hand.pads.len(), 1);
+    // 5 cm above the face.
+    let e = load_err(&setup(&urdf, &pad(0.075)));
+    assert!(
+        e.contains("pads[0] ('tip').origin") && e.contains("50.0 mm from the collision surface"),
+        "{e}"
+    );
+    // Buried 10 mm inside the box (its centre is 10 mm from every face but the near one).
+    let e = load_err(&setup(&urdf, &pad(0.015)));
+    assert!(e.contains("10.0 mm"), "{e}");
+}

@@ -130,6 +130,19 @@ fn default_half_angle() -> f64 {
     1.0
 }
 
+impl PadShape {
+    /// The centre of the sensing surface in the pad frame, m: on +z, at the radius of a
+    /// cap or a cylinder patch, at the origin of a flat pad.
+    pub fn centre(&self) -> nalgebra::Point3<f64> {
+        match *self {
+            PadShape::SphereCap { radius, .. } | PadShape::CylinderPatch { radius, .. } => {
+                nalgebra::Point3::new(0.0, 0.0, radius)
+            }
+            PadShape::Flat { .. } => nalgebra::Point3::origin(),
+        }
+    }
+}
+
 /// How far off a pad's surface, along its normal, a contact point may lie and still be
 /// sensed by it, m (3 mm: a skin a few millimetres thick, solver penetrations below 1 mm).
 pub const SENSING_DEPTH: f64 = 0.003;

@@ -406,11 +406,34 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
                 ),
             ));
         }
+        let pose_in_body = lf.offset * pd.origin.to_isometry();
+        // The pad's centre must lie on its link's collision surface: a pad off the surface
+        // would sense contacts the link never makes (or never sense the ones it does).
+        let centre = pose_in_body * pd.shape.centre();
+        let off = shape_indices
+            .iter()
+            .map(|&k| {
+                let s = &bodies[lf.body].shapes[k];
+                s.geometry.surface_distance(&(s.origin.inverse() * centre))
+            })
+            .fold(f64::INFINITY, f64::min);
+        if off > super::SENSING_DEPTH {
+            return Err(ModelError::invalid(
+                hand_path,
+                format!("{el}.origin"),
+                format!(
+                    "the pad's centre is {:.1} mm from the collision surface of link '{}' (expected within {} mm: a pad lies on its link)",
+                    off * 1e3,
+                    pd.link,
+                    super::SENSING_DEPTH * 1e3
+                ),
+            ));
+        }
         pads.push(Pad {
             name: pd.name.clone(),
             link: pd.link.clone(),
             body: lf.body,
-            pose_in_body: lf.offset * pd.origin.to_isometry(),
+            pose_in_body,
             shape: pd.shape.clone(),
             taxels: pd.taxels,
             shape_indices,
