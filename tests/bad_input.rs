@@ -484,3 +484,86 @@ fn a_pad_off_its_links_surface_is_refused_and_one_on_it_loads() {
     let e = load_err(&setup(&urdf, &pad(0.015)));
     assert!(e.contains("10.0 mm"), "{e}");
 }
+
+// Issue 15, part 5: what ROS tools tolerate loads.
+
+fn tetrahedron(path: &Path) {
+    let s = 0.01f32;
+    let (o, x, y, z) = ([0.0, 0.0, 0.0], [s, 0.0, 0.0], [0.0, s, 0.0], [0.0, 0.0, s]);
+    write_binary_stl(path, &[[o, y, x], [o, x, z], [o, z, y], [x, y, z]]);
+}
+
+#[test]
+fn package_paths_resolve_through_the_packages_table_and_three_slashes() {
+    // The mesh lives in a package folder far from the URDF.
+    let dir = setup(&mesh_hand("package:///my_hand/meshes/tet.stl"), "");
+    let pkg = dir.join("elsewhere/my_hand_description");
+    std::fs::create_dir_all(pkg.join("meshes")).unwrap();
+    tetrahedron(&pkg.join("meshes/tet.stl"));
+    // Without [packages]: every place looked is named, and where to add the folder.
+    let e = load_err(&dir);
+    assert!(
+        e.contains("mesh 'package:///my_hand/meshes/tet.stl' not found (looked at ")
+            && e.matches(", ").count() >= 1
+            && e.contains("[packages]"),
+        "{e}"
+    );
+    std::fs::write(
+        dir.join("hand.toml"),
+        "urdf = \"hand.urdf\"\n[packages]\nmy_hand = \"elsewhere/my_hand_description\"\n[poses.open]\n",
+    )
+    .unwrap();
+    let hand = HandModel::load(dir.join("hand.toml")).unwrap();
+    let vol = 8.0 * 0.01f64.powi(3) / 6.0;
+    assert!((hand.bodies[2].inertial.mass - 1000.0 * vol).abs() < 1e-6 * 1000.0 * vol);
+}
+
+#[test]
+fn a_negative_mesh_scale_mirrors_the_mesh() {
+    let urdf = mesh_hand("tet.stl").replace("scale=\"2 2 2\"", "scale=\"-2 2 2\"");
+    let dir = setup(&urdf, "");
+    tetrahedron(&dir.join("tet.stl"));
+    let hand = HandModel::load(dir.join("hand.toml")).unwrap();
+    let shape = &hand.bodies[2].shapes[0];
+    let tactile_grasp::model::Geometry::ConvexMesh { vertices, .. } = &shape.geometry else {
+        panic!("{:?}", shape.geometry);
+    };
+    // The tetrahedron's x corner is now at x = -0.02; nothing is at x > 0.
+    assert!(
+        vertices.iter().any(|v| (v.x + 0.02).abs() < 1e-6),
+        "{vertices:?}"
+    );
+    assert!(vertices.iter().all(|v| v.x <= 1e-9), "{vertices:?}");
+    let vol = 8.0 * 0.01f64.powi(3) / 6.0;
+    assert!((hand.bodies[2].inertial.mass - 1000.0 * vol).abs() < 1e-6 * 1000.0 * vol);
+}
+
+#[test]
+fn degenerate_mass_properties_of_light_links_are_recomputed_with_a_warning() {
+    let with_inertial = |mass: &str, ixx: &str| {
+        robot(&joint("j", "palm", "a", AXIS_LIMIT)).replace(
+            r#"<link name="a">"#,
+            &format!(
+                r#"<link name="a"><inertial><mass value="{mass}"/><inertia ixx="{ixx}" ixy="0" ixz="0" iyy="1e-6" iyz="0" izz="1e-6"/></inertial>"#
+            ),
+        )
+    };
+    // Mass 0 with a stray inertia, and a 1 g link with a negative moment: from the box.
+    for (mass, ixx) in [("0", "1e-6"), ("0.001", "-1e-6")] {
+        let hand = HandModel::load(setup(&with_inertial(mass, ixx), "").join("hand.toml")).unwrap();
+        assert!(
+            (hand.bodies[1].inertial.mass - 1000.0 * 0.02 * 0.02 * 0.05).abs() < 1e-12,
+            "{mass}"
+        );
+        assert!(
+            hand.warnings
+                .iter()
+                .any(|w| w.contains("computed from collision geometry") && w.ends_with(": a")),
+            "{:?}",
+            hand.warnings
+        );
+    }
+    // A 1 kg link with a negative moment is an error, not a placeholder.
+    let e = load_err(&setup(&with_inertial("1.0", "-1e-6"), ""));
+    assert!(e.contains("positive semi-definite"), "{e}");
+}

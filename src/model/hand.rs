@@ -284,6 +284,11 @@ pub struct HandDescription {
     pub pads: Vec<PadDescription>,
     /// Named poses, joint name → value; must contain `open`.
     pub poses: BTreeMap<String, BTreeMap<String, f64>>,
+    /// ROS package folders by name, for `package://NAME/...` mesh paths (relative paths
+    /// resolve against this file's folder; default none). Searched before the folders in
+    /// `ROS_PACKAGE_PATH` and the URDF's own ancestors.
+    #[serde(default)]
+    pub packages: BTreeMap<String, PathBuf>,
     /// The file this came from (set by [`HandDescription::load`]).
     #[serde(skip)]
     pub source: PathBuf,
@@ -315,9 +320,14 @@ impl HandDescription {
             }
         })?;
         desc.source = path.to_path_buf();
+        let dir = path.parent().unwrap_or(Path::new("."));
         if desc.urdf.is_relative() {
-            let dir = path.parent().unwrap_or(Path::new("."));
             desc.urdf = dir.join(&desc.urdf);
+        }
+        for p in desc.packages.values_mut() {
+            if p.is_relative() {
+                *p = dir.join(&*p);
+            }
         }
         desc.validate()?;
         Ok(desc)

@@ -12,6 +12,10 @@ use nalgebra::{DVector, Isometry3, Matrix3, Unit, Vector3};
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 
+/// Below this mass a link's non-positive-semi-definite inertia is taken for a placeholder
+/// and recomputed from its geometry (with a warning) instead of refused, kg.
+const LIGHT_LINK: f64 = 0.01;
+
 pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
     let path = desc.urdf.as_path();
     let text = crate::validate::read_text_capped(path).map_err(|source| ModelError::Io {
@@ -45,17 +49,23 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
     let mut link_shapes: HashMap<&str, Vec<(Isometry3<f64>, Geometry)>> = HashMap::new();
     let mut link_inertial: HashMap<&str, Inertial> = HashMap::new();
     let mut computed_inertial = Vec::new();
+    let mut degenerate_inertial = Vec::new();
     for link in &robot.links {
         let el = format!("link '{}'", link.name);
         let mut shapes = Vec::new();
         for (ci, c) in link.collision.iter().enumerate() {
             let origin = rpy_isometry(c.origin.xyz.0, c.origin.rpy.0);
-            let g = geometry(&c.geometry, path, &format!("{el} <collision> #{ci}"), true)?;
+            let g = geometry(
+                &c.geometry,
+                path,
+                &desc.packages,
+                &format!("{el} <collision> #{ci}"),
+            )?;
             shapes.push((origin, g));
         }
         for (vi, v) in link.visual.iter().enumerate() {
             if let urdf_rs::Geometry::Mesh { filename, .. } = &v.geometry
-                && let Err(e) = resolve_mesh_path(filename, path)
+                && let Err(e) = resolve_mesh_path(filename, path, &desc.packages)
             {
                 warnings.push(format!(
                     "{}: {el} <visual> #{vi}: {e} (visual geometry is not simulated)",
@@ -70,8 +80,22 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
             && [t.ixx, t.iyy, t.izz, t.ixy, t.ixz, t.iyz]
                 .iter()
                 .all(|v| *v == 0.0);
-        let inertial = if missing {
-            if !shapes.is_empty() {
+        let tensor = Matrix3::new(
+            t.ixx, t.ixy, t.ixz, t.ixy, t.iyy, t.iyz, t.ixz, t.iyz, t.izz,
+        );
+        let not_psd = tensor
+            .symmetric_eigenvalues()
+            .iter()
+            .any(|e| *e < -1e-12 * tensor.norm().max(1e-30));
+        // What ROS tools tolerate: a massless link with a stray inertia, or a light link
+        // (placeholder, sensor frame) whose inertia is not positive semi-definite, gets its
+        // mass properties from its collision geometry, with a warning.
+        let degenerate = !missing && (m == 0.0 || (not_psd && m > 0.0 && m < LIGHT_LINK));
+        if degenerate {
+            degenerate_inertial.push(link.name.clone());
+        }
+        let inertial = if missing || degenerate {
+            if missing && !shapes.is_empty() {
                 computed_inertial.push(link.name.clone());
             }
             shapes.iter().fold(Inertial::zero(), |acc, (o, g)| {
@@ -85,11 +109,8 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
                     format!("expected a mass > 0 kg, got {m}"),
                 ));
             }
-            let tensor = Matrix3::new(
-                t.ixx, t.ixy, t.ixz, t.ixy, t.iyy, t.iyz, t.ixz, t.iyz, t.izz,
-            );
             let eig = tensor.symmetric_eigenvalues();
-            if eig.iter().any(|e| *e < -1e-12 * tensor.norm().max(1e-30)) {
+            if not_psd {
                 return Err(ModelError::invalid(
                     path,
                     format!("{el} <inertial> <inertia>"),
@@ -130,6 +151,15 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
         };
         link_shapes.insert(link.name.as_str(), shapes);
         link_inertial.insert(link.name.as_str(), inertial);
+    }
+    if !degenerate_inertial.is_empty() {
+        warnings.push(format!(
+            "{}: {} link(s) have a mass of 0 with a non-zero inertia, or an inertia that is not positive semi-definite below {LIGHT_LINK} kg; mass and inertia computed from collision geometry at {} kg/m^3: {}",
+            path.display(),
+            degenerate_inertial.len(),
+            desc.density,
+            degenerate_inertial.join(", ")
+        ));
     }
     if !computed_inertial.is_empty() {
         warnings.push(format!(
@@ -598,8 +628,8 @@ impl<'a> Tree<'a> {
 fn geometry(
     g: &urdf_rs::Geometry,
     urdf: &Path,
+    packages: &BTreeMap<String, PathBuf>,
     el: &str,
-    _collision: bool,
 ) -> Result<Geometry, ModelError> {
     let pos = |v: f64, what: &str| {
         if v > 0.0 && v.is_finite() {
@@ -632,11 +662,12 @@ fn geometry(
             half_length: pos(*length, "capsule length")? * 0.5,
         },
         urdf_rs::Geometry::Mesh { filename, scale } => {
-            let file =
-                resolve_mesh_path(filename, urdf).map_err(|e| ModelError::invalid(urdf, el, e))?;
+            let file = resolve_mesh_path(filename, urdf, packages)
+                .map_err(|e| ModelError::invalid(urdf, el, e))?;
             let s = scale.as_ref().map(|s| s.0).unwrap_or([1.0; 3]);
+            // A negative scale mirrors the mesh (ROS does the same); zero flattens it.
             for v in s {
-                pos(v, "mesh scale")?;
+                pos(v.abs(), "mesh scale magnitude")?;
             }
             let pts = mesh::read_stl_points(&file, Vector3::from(s))
                 .map_err(|e| ModelError::invalid(urdf, el, format!("{}: {e}", file.display())))?;
@@ -651,14 +682,33 @@ fn geometry(
     })
 }
 
-/// Resolves a URDF mesh reference: `package://NAME/rest` against the URDF's package folder
-/// (an ancestor folder called NAME, else the URDF's own folder), `file://` paths as they
-/// are, and relative paths against the URDF's folder.
-pub(crate) fn resolve_mesh_path(filename: &str, urdf: &Path) -> Result<PathBuf, String> {
+/// Resolves a URDF mesh reference. `package://NAME/rest` (also `package:///NAME/rest`) is
+/// looked for under the hand.toml's `[packages]` folder NAME, each `ROS_PACKAGE_PATH` entry
+/// (as `ENTRY/NAME` and, for a folder that is the package itself, `ENTRY`), every ancestor
+/// folder of the URDF called NAME, the URDF's folder and its parent; `file://` paths are
+/// taken as they are, relative paths against the URDF's folder. The error lists every
+/// place looked.
+pub(crate) fn resolve_mesh_path(
+    filename: &str,
+    urdf: &Path,
+    packages: &BTreeMap<String, PathBuf>,
+) -> Result<PathBuf, String> {
     let dir = urdf.parent().unwrap_or(Path::new("."));
     let candidates: Vec<PathBuf> = if let Some(rest) = filename.strip_prefix("package://") {
+        let rest = rest.trim_start_matches('/');
         let (pkg, rel) = rest.split_once('/').unwrap_or((rest, ""));
         let mut c = Vec::new();
+        if let Some(p) = packages.get(pkg) {
+            c.push(p.join(rel));
+        }
+        if let Some(ros) = std::env::var_os("ROS_PACKAGE_PATH") {
+            for entry in std::env::split_paths(&ros) {
+                c.push(entry.join(pkg).join(rel));
+                if entry.file_name().and_then(|n| n.to_str()) == Some(pkg) {
+                    c.push(entry.join(rel));
+                }
+            }
+        }
         for anc in dir.ancestors() {
             if anc.file_name().and_then(|n| n.to_str()) == Some(pkg) {
                 c.push(anc.join(rel));
@@ -679,9 +729,15 @@ pub(crate) fn resolve_mesh_path(filename: &str, urdf: &Path) -> Result<PathBuf, 
         .find(|p| p.is_file())
         .cloned()
         .ok_or_else(|| {
+            let looked: Vec<String> = candidates.iter().map(|p| p.display().to_string()).collect();
+            let hint = if filename.starts_with("package://") {
+                " (name the package's folder in hand.toml's [packages] table or ROS_PACKAGE_PATH)"
+            } else {
+                ""
+            };
             format!(
-                "mesh '{filename}' not found (looked at {})",
-                candidates[0].display()
+                "mesh '{filename}' not found (looked at {}){hint}",
+                looked.join(", ")
             )
         })
 }
