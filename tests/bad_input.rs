@@ -567,3 +567,63 @@ fn degenerate_mass_properties_of_light_links_are_recomputed_with_a_warning() {
     let e = load_err(&setup(&with_inertial("1.0", "-1e-6"), ""));
     assert!(e.contains("positive semi-definite"), "{e}");
 }
+
+// Issue 15, part 4: OBJ and DAE collision meshes.
+
+#[test]
+fn obj_and_dae_meshes_load_as_convex_hulls_with_the_dae_unit_and_node_transform() {
+    let vol = 8.0 * 0.01f64.powi(3) / 6.0; // the 1 cm tetrahedron scaled by 2
+    // OBJ: the tetrahedron, 1-based faces.
+    let dir = setup(&mesh_hand("tet.obj"), "");
+    std::fs::write(
+        dir.join("tet.obj"),
+        "# tetrahedron\nv 0 0 0\nv 0.01 0 0\nv 0 0.01 0\nv 0 0 0.01\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n",
+    )
+    .unwrap();
+    let hand = HandModel::load(dir.join("hand.toml")).unwrap();
+    assert!((hand.bodies[2].inertial.mass - 1000.0 * vol).abs() < 1e-6 * 1000.0 * vol);
+    // DAE: the same tetrahedron in millimetres (unit 0.001 m), moved 5 mm up by its node.
+    let dae = r##"<?xml version="1.0" encoding="utf-8"?>
+<COLLADA xmlns="http://www.collada.org/2005/11/COLLADASchema" version="1.4.1">
+  <asset><unit name="millimeter" meter="0.001"/><up_axis>Z_UP</up_axis></asset>
+  <library_geometries>
+    <geometry id="tet" name="tet"><mesh>
+      <source id="tet-pos">
+        <float_array id="tet-pos-array" count="12">0 0 0 10 0 0 0 10 0 0 0 10</float_array>
+        <technique_common><accessor source="#tet-pos-array" count="4" stride="3">
+          <param name="X" type="float"/><param name="Y" type="float"/><param name="Z" type="float"/>
+        </accessor></technique_common>
+      </source>
+      <vertices id="tet-vtx"><input semantic="POSITION" source="#tet-pos"/></vertices>
+      <triangles count="4"><input semantic="VERTEX" source="#tet-vtx" offset="0"/><p>0 2 1 0 1 3 0 3 2 1 2 3</p></triangles>
+    </mesh></geometry>
+  </library_geometries>
+  <library_visual_scenes>
+    <visual_scene id="scene"><node id="n"><translate>0 0 5</translate><instance_geometry url="#tet"/></node></visual_scene>
+  </library_visual_scenes>
+  <scene><instance_visual_scene url="#scene"/></scene>
+</COLLADA>
+"##;
+    let dir = setup(&mesh_hand("tet.dae"), "");
+    std::fs::write(dir.join("tet.dae"), dae).unwrap();
+    let hand = HandModel::load(dir.join("hand.toml")).unwrap();
+    assert!(
+        (hand.bodies[2].inertial.mass - 1000.0 * vol).abs() < 1e-4 * 1000.0 * vol,
+        "{} vs {}",
+        hand.bodies[2].inertial.mass,
+        1000.0 * vol
+    );
+    let tactile_grasp::model::Geometry::ConvexMesh { vertices, .. } =
+        &hand.bodies[2].shapes[0].geometry
+    else {
+        panic!()
+    };
+    // 5 mm up in the file's units, then scaled by 2: the base sits at z = 0.01 m.
+    let zmin = vertices.iter().map(|v| v.z).fold(f64::INFINITY, f64::min);
+    assert!((zmin - 0.010).abs() < 1e-6, "{zmin}");
+    // An extension no loader reads.
+    let dir = setup(&mesh_hand("tet.ply"), "");
+    std::fs::write(dir.join("tet.ply"), "ply\n").unwrap();
+    let e = load_err(&dir);
+    assert!(e.contains("unsupported mesh format '.ply'"), "{e}");
+}

@@ -1,4 +1,6 @@
-//! Mesh files: STL (binary and ASCII) and their convex hulls.
+//! Mesh files: STL (binary and ASCII, read by `stl_io`), Wavefront OBJ and COLLADA DAE
+//! (read by `mesh-loader`, with a DAE file's unit and node transforms applied), and their
+//! convex hulls.
 
 use nalgebra::{Point3, Vector3};
 use std::path::Path;
@@ -9,9 +11,17 @@ pub enum MeshError {
     /// The file could not be read (missing, a device, over the size cap).
     #[error("cannot read mesh: {0}")]
     Io(#[from] std::io::Error),
-    /// Not an STL file.
-    #[error("not a valid STL file: {0}")]
-    Stl(String),
+    /// Not a valid file of its format (`STL`, `OBJ`, `DAE`).
+    #[error("not a valid {format} file: {msg}")]
+    Format {
+        /// The format, from the extension.
+        format: &'static str,
+        /// The parser's message, on one line.
+        msg: String,
+    },
+    /// An extension the loaders do not read.
+    #[error("unsupported mesh format '{0}' (expected .stl, .obj or .dae)")]
+    Unsupported(String),
     /// No triangles.
     #[error("mesh has no triangles")]
     Empty,
@@ -26,10 +36,106 @@ pub enum MeshError {
     Degenerate(String),
 }
 
-fn read_stl(path: &Path) -> Result<stl_io::IndexedMesh, MeshError> {
+/// Vertices (as stored, f32) and triangles.
+type RawMesh = (Vec<[f32; 3]>, Vec<[u32; 3]>);
+
+/// Vertices (as stored, f32) and triangles of a mesh file, by its extension. Several meshes
+/// in one file (OBJ groups, DAE nodes) are merged.
+fn read_indexed(path: &Path) -> Result<RawMesh, MeshError> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase())
+        .unwrap_or_default();
     let bytes = crate::validate::read_capped(path)?;
-    let mut cursor = std::io::Cursor::new(bytes);
-    stl_io::read_stl(&mut cursor).map_err(|e| MeshError::Stl(e.to_string()))
+    let format = match ext.as_str() {
+        "stl" => {
+            let mut cursor = std::io::Cursor::new(bytes);
+            let mesh = stl_io::read_stl(&mut cursor).map_err(|e| MeshError::Format {
+                format: "STL",
+                msg: super::one_line(&e.to_string()),
+            })?;
+            let faces = mesh
+                .faces
+                .iter()
+                .map(|f| f.vertices.map(|v| v as u32))
+                .collect();
+            return Ok((mesh.vertices.iter().map(|v| v.0).collect(), faces));
+        }
+        "obj" => "OBJ",
+        "dae" => "DAE",
+        _ => return Err(MeshError::Unsupported(format!(".{ext}"))),
+    };
+    // A DAE file's <unit meter> scales the whole document, node transforms included;
+    // mesh-loader applies it before the node transforms, so it is taken out here and
+    // applied to the assembled vertices instead.
+    let (bytes, unit) = if format == "DAE" {
+        dae_without_unit(bytes)
+    } else {
+        (bytes, 1.0)
+    };
+    let scene = mesh_loader::Loader::default()
+        .load_from_slice(&bytes, path)
+        .map_err(|e| MeshError::Format {
+            format,
+            msg: super::one_line(&e.to_string()),
+        })?;
+    let mut vertices = Vec::new();
+    let mut faces = Vec::new();
+    for m in scene.meshes {
+        let base = vertices.len() as u32;
+        vertices.extend(m.vertices.iter().map(|v| v.map(|c| c * unit)));
+        faces.extend(m.faces.iter().map(|f| f.map(|i| i + base)));
+    }
+    if faces
+        .iter()
+        .flatten()
+        .any(|i| *i as usize >= vertices.len())
+    {
+        return Err(MeshError::Format {
+            format,
+            msg: "a face names a vertex the file does not have".into(),
+        });
+    }
+    Ok((vertices, faces))
+}
+
+/// The document with its asset `<unit meter="x">` set to 1, and x (1 when absent or not a
+/// positive number).
+fn dae_without_unit(bytes: Vec<u8>) -> (Vec<u8>, f32) {
+    let Ok(text) = String::from_utf8(bytes.clone()) else {
+        return (bytes, 1.0);
+    };
+    let Some(start) = text.find("<unit") else {
+        return (bytes, 1.0);
+    };
+    let Some(end) = text[start..].find('>').map(|e| start + e) else {
+        return (bytes, 1.0);
+    };
+    let tag = &text[start..end];
+    let Some(m) = tag.find("meter=") else {
+        return (bytes, 1.0);
+    };
+    let quote_at = start + m + "meter=".len();
+    let Some(q) = text[quote_at..]
+        .chars()
+        .next()
+        .filter(|c| *c == '"' || *c == '\'')
+    else {
+        return (bytes, 1.0);
+    };
+    let Some(close) = text[quote_at + 1..].find(q).map(|c| quote_at + 1 + c) else {
+        return (bytes, 1.0);
+    };
+    let unit: f32 = match text[quote_at + 1..close].trim().parse() {
+        Ok(u) if u > 0.0 && f32::is_finite(u) => u,
+        _ => return (bytes, 1.0),
+    };
+    let mut out = String::with_capacity(text.len());
+    out.push_str(&text[..quote_at + 1]);
+    out.push('1');
+    out.push_str(&text[close..]);
+    (out.into_bytes(), unit)
 }
 
 fn check_extent(points: &[Point3<f64>]) -> Result<(), MeshError> {
@@ -47,18 +153,18 @@ fn check_extent(points: &[Point3<f64>]) -> Result<(), MeshError> {
     Ok(())
 }
 
-/// Reads an STL file (binary or ASCII) and returns its vertices scaled by `scale`.
-pub fn read_stl_points(path: &Path, scale: Vector3<f64>) -> Result<Vec<Point3<f64>>, MeshError> {
-    let mesh = read_stl(path)?;
-    if mesh.faces.is_empty() || mesh.vertices.is_empty() {
+/// Reads a mesh file (STL, OBJ or DAE) and returns its vertices scaled by `scale`.
+pub fn read_points(path: &Path, scale: Vector3<f64>) -> Result<Vec<Point3<f64>>, MeshError> {
+    let (vertices, faces) = read_indexed(path)?;
+    if faces.is_empty() || vertices.is_empty() {
         return Err(MeshError::Empty);
     }
-    let mut pts = Vec::with_capacity(mesh.vertices.len());
-    for v in &mesh.vertices {
+    let mut pts = Vec::with_capacity(vertices.len());
+    for v in &vertices {
         let p = Point3::new(
-            v.0[0] as f64 * scale.x,
-            v.0[1] as f64 * scale.y,
-            v.0[2] as f64 * scale.z,
+            v[0] as f64 * scale.x,
+            v[1] as f64 * scale.y,
+            v[2] as f64 * scale.z,
         );
         if !p.coords.iter().all(|c| c.is_finite()) {
             return Err(MeshError::NonFinite);
@@ -69,32 +175,21 @@ pub fn read_stl_points(path: &Path, scale: Vector3<f64>) -> Result<Vec<Point3<f6
     Ok(pts)
 }
 
-/// Reads an STL file as an indexed triangle mesh (vertices scaled by `scale`).
-pub fn read_stl_trimesh(path: &Path, scale: Vector3<f64>) -> Result<Hull, MeshError> {
-    let mesh = read_stl(path)?;
-    if mesh.faces.is_empty() {
+/// Reads a mesh file (STL, OBJ or DAE) as an indexed triangle mesh (vertices scaled by
+/// `scale`).
+pub fn read_trimesh(path: &Path, scale: Vector3<f64>) -> Result<Hull, MeshError> {
+    let (vertices, faces) = read_indexed(path)?;
+    if faces.is_empty() {
         return Err(MeshError::Empty);
     }
-    let vertices: Vec<Point3<f64>> = mesh
-        .vertices
+    let vertices: Vec<Point3<f64>> = vertices
         .iter()
         .map(|v| {
             Point3::new(
-                v.0[0] as f64 * scale.x,
-                v.0[1] as f64 * scale.y,
-                v.0[2] as f64 * scale.z,
+                v[0] as f64 * scale.x,
+                v[1] as f64 * scale.y,
+                v[2] as f64 * scale.z,
             )
-        })
-        .collect();
-    let faces = mesh
-        .faces
-        .iter()
-        .map(|f| {
-            [
-                f.vertices[0] as u32,
-                f.vertices[1] as u32,
-                f.vertices[2] as u32,
-            ]
         })
         .collect();
     check_extent(&vertices)?;

@@ -220,7 +220,7 @@ pub fn load_convex_mesh(
     path: &Path,
     scale: Vector3<f64>,
 ) -> Result<Vec<nalgebra::Point3<f64>>, MeshError> {
-    let pts = mesh::read_stl_points(path, scale)?;
+    let pts = mesh::read_points(path, scale)?;
     Ok(mesh::convex_hull(&pts)?.0)
 }
 
@@ -235,5 +235,5 @@ pub type TriangleMesh = (Vec<nalgebra::Point3<f64>>, Vec<[u32; 3]>);
 /// Reads an STL mesh (binary or ASCII) as a triangle mesh: scaled vertices and triangles
 /// (for objects simulated as trimeshes, not as hulls).
 pub fn load_trimesh(path: &Path, scale: Vector3<f64>) -> Result<TriangleMesh, MeshError> {
-    mesh::read_stl_trimesh(path, scale)
+    mesh::read_trimesh(path, scale)
 }

@@ -669,7 +669,7 @@ fn geometry(
             for v in s {
                 pos(v.abs(), "mesh scale magnitude")?;
             }
-            let pts = mesh::read_stl_points(&file, Vector3::from(s))
+            let pts = mesh::read_points(&file, Vector3::from(s))
                 .map_err(|e| ModelError::invalid(urdf, el, format!("{}: {e}", file.display())))?;
             let (vertices, triangles) = mesh::convex_hull(&pts)
                 .map_err(|e| ModelError::invalid(urdf, el, format!("{}: {e}", file.display())))?;
