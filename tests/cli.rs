@@ -66,3 +66,40 @@ fn compare_rejects_unknown_controllers_and_bad_values() {
         "{err}"
     );
 }
+
+#[test]
+fn hand_check_reports_every_pad_and_refuses_a_pad_off_its_link() {
+    let (code, out, err) = tg(&[
+        "hand",
+        "check",
+        "assets/hands/four_finger/hand.toml",
+        "--samples",
+        "200",
+    ]);
+    assert_eq!(code, 0, "{out}{err}");
+    for pad in ["index", "middle", "ring", "thumb"] {
+        assert!(
+            out.lines()
+                .any(|l| l.starts_with(pad) && l.contains("0.00")),
+            "{pad}: {out}"
+        );
+    }
+    // The same hand with a fifth pad 5 cm off the thumb's fingertip.
+    let dir = crate::common::tmp_dir("hand-check");
+    let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/four_finger");
+    std::fs::copy(src.join("four_finger.urdf"), dir.join("four_finger.urdf")).unwrap();
+    let toml = std::fs::read_to_string(src.join("hand.toml")).unwrap();
+    let i = toml.find("[poses.open]").unwrap();
+    let moved = format!(
+        "{}[[pads]]\nname = \"extra\"\nlink = \"thumb_tip\"\nshape = {{ type = \"sphere_cap\", radius = 0.012, half_angle = 0.6 }}\norigin = {{ xyz = [0.0, 0.0, 0.05] }}\n\n{}",
+        &toml[..i],
+        &toml[i..]
+    );
+    std::fs::write(dir.join("hand.toml"), moved).unwrap();
+    let (code, out, err) = tg(&["hand", "check", dir.join("hand.toml").to_str().unwrap()]);
+    assert_eq!(code, 2, "{out}{err}");
+    assert!(
+        err.contains("('extra').origin") && err.contains("mm from the collision surface"),
+        "{err}"
+    );
+}

@@ -11,6 +11,7 @@
 //! println!("{} joints, {} pads", hand.num_joints(), hand.pads.len());
 //! ```
 
+pub mod check;
 mod error;
 mod geometry;
 mod hand;

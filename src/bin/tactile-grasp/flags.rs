@@ -50,6 +50,11 @@ fn int(s: &str, lo: u64, hi: u64) -> Result<u64, BadValue> {
     }
 }
 
+/// An integer in `lo..=hi`.
+pub fn count(s: &str, lo: u64, hi: u64) -> Result<usize, BadValue> {
+    int(s, lo, hi).map(|v| v as usize)
+}
+
 /// Worker threads: 1..=256.
 pub fn jobs(s: &str) -> Result<usize, BadValue> {
     int(s, 1, tactile_grasp::montecarlo::MAX_JOBS as u64).map(|v| v as usize)

@@ -8,6 +8,7 @@ mod check;
 mod compare;
 mod error;
 mod flags;
+mod hand;
 mod hold;
 mod interrupt;
 mod merge;
@@ -124,6 +125,8 @@ enum Command {
     ///   tactile-grasp compare --payload 0.15 --controllers open-loop,qp
     #[command(verbatim_doc_comment)]
     Compare(compare::Args),
+    /// Set up and check a hand: `hand check HAND.toml` reports its pads and warnings.
+    Hand(hand::Args),
 }
 
 fn main() -> ExitCode {
@@ -156,6 +159,7 @@ fn main() -> ExitCode {
         Command::Validate(a) => validate::run(a),
         Command::Hold(a) => hold::run(a),
         Command::Compare(a) => compare::run(a),
+        Command::Hand(a) => hand::run(a),
     };
     match result {
         Ok(true) => ExitCode::SUCCESS,
