@@ -627,3 +627,51 @@ fn obj_and_dae_meshes_load_as_convex_hulls_with_the_dae_unit_and_node_transform(
     let e = load_err(&dir);
     assert!(e.contains("unsupported mesh format '.ply'"), "{e}");
 }
+
+#[test]
+fn a_non_convex_mesh_is_split_into_convex_parts_when_asked() {
+    // An L-shaped prism: 3 cm^2 of L (a 2 x 2 cm square less a 1 x 1 cm corner), 1 cm deep.
+    let l = [
+        [0.0, 0.0],
+        [0.02, 0.0],
+        [0.02, 0.01],
+        [0.01, 0.01],
+        [0.01, 0.02],
+        [0.0, 0.02],
+    ];
+    let at = |k: usize, z: f32| [l[k][0] as f32, l[k][1] as f32, z];
+    let mut tris = Vec::new();
+    // Caps: the L as four triangles (fanned from the concave corner 3), bottom reversed.
+    for (a, b, c) in [(3, 4, 5), (3, 5, 0), (3, 0, 1), (3, 1, 2)] {
+        tris.push([at(a, 0.01), at(b, 0.01), at(c, 0.01)]);
+        tris.push([at(a, 0.0), at(c, 0.0), at(b, 0.0)]);
+    }
+    for k in 0..6 {
+        let n = (k + 1) % 6;
+        tris.push([at(k, 0.0), at(n, 0.0), at(n, 0.01)]);
+        tris.push([at(k, 0.0), at(n, 0.01), at(k, 0.01)]);
+    }
+    let mass = |decompose: bool| {
+        let dir = setup(
+            &mesh_hand("l.stl"),
+            if decompose {
+                "decompose_meshes = true"
+            } else {
+                ""
+            },
+        );
+        write_binary_stl(&dir.join("l.stl"), &tris);
+        let hand = HandModel::load(dir.join("hand.toml")).unwrap();
+        (hand.bodies[2].inertial.mass, hand.bodies[2].shapes.len())
+    };
+    // Scaled by 2 at 1000 kg/m^3: the L weighs 24 g, its hull (3.5 cm^2 of section) 28 g.
+    let (hull, n1) = mass(false);
+    assert!((hull - 0.028).abs() < 1e-6, "{hull}");
+    assert_eq!(n1, 1);
+    let (parts, n) = mass(true);
+    assert!(n >= 2, "{n} parts");
+    assert!(
+        (parts - 0.024).abs() < 0.05 * 0.024,
+        "{parts} kg in {n} parts"
+    );
+}

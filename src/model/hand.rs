@@ -284,6 +284,11 @@ pub struct HandDescription {
     pub pads: Vec<PadDescription>,
     /// Named poses, joint name → value; must contain `open`.
     pub poses: BTreeMap<String, BTreeMap<String, f64>>,
+    /// Split every non-convex collision mesh into convex parts (Parry's VHACD) instead of
+    /// taking its convex hull (default false: one hull per mesh). Slower to load; each part
+    /// is a collision shape of its link.
+    #[serde(default)]
+    pub decompose_meshes: bool,
     /// ROS package folders by name, for `package://NAME/...` mesh paths (relative paths
     /// resolve against this file's folder; default none). Searched before the folders in
     /// `ROS_PACKAGE_PATH` and the URDF's own ancestors.

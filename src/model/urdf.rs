@@ -55,13 +55,15 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
         let mut shapes = Vec::new();
         for (ci, c) in link.collision.iter().enumerate() {
             let origin = rpy_isometry(c.origin.xyz.0, c.origin.rpy.0);
-            let g = geometry(
-                &c.geometry,
-                path,
-                &desc.packages,
-                &format!("{el} <collision> #{ci}"),
-            )?;
-            shapes.push((origin, g));
+            let el = format!("{el} <collision> #{ci}");
+            match (&c.geometry, desc.decompose_meshes) {
+                (urdf_rs::Geometry::Mesh { filename, scale }, true) => {
+                    for g in decomposed(filename, scale.as_ref(), path, &desc.packages, &el)? {
+                        shapes.push((origin, g));
+                    }
+                }
+                (g, _) => shapes.push((origin, geometry(g, path, &desc.packages, &el)?)),
+            }
         }
         for (vi, v) in link.visual.iter().enumerate() {
             if let urdf_rs::Geometry::Mesh { filename, .. } = &v.geometry
@@ -680,6 +682,66 @@ fn geometry(
             }
         }
     })
+}
+
+/// A collision mesh as the convex parts of its approximate convex decomposition (Parry's
+/// VHACD at its default resolution and concavity), each part's hull a shape.
+fn decomposed(
+    filename: &str,
+    scale: Option<&urdf_rs::Vec3>,
+    urdf: &Path,
+    packages: &BTreeMap<String, PathBuf>,
+    el: &str,
+) -> Result<Vec<Geometry>, ModelError> {
+    use parry3d::transformation::vhacd::{VHACD, VHACDParameters};
+    let file = resolve_mesh_path(filename, urdf, packages)
+        .map_err(|e| ModelError::invalid(urdf, el, e))?;
+    let s = scale.map(|s| s.0).unwrap_or([1.0; 3]);
+    if s.iter().any(|v| !(v.is_finite() && *v != 0.0)) {
+        return Err(ModelError::invalid(
+            urdf,
+            el,
+            format!("expected a finite, non-zero mesh scale, got {s:?}"),
+        ));
+    }
+    let bad =
+        |e: mesh::MeshError| ModelError::invalid(urdf, el, format!("{}: {e}", file.display()));
+    let (vertices, faces) = mesh::read_trimesh(&file, Vector3::from(s)).map_err(bad)?;
+    let pts: Vec<parry3d::math::Vector> = vertices
+        .iter()
+        .map(|p| parry3d::math::Vector::new(p.x as f32, p.y as f32, p.z as f32))
+        .collect();
+    // The decomposition panics on some degenerate meshes: that is an error of this mesh.
+    let hulls = std::panic::catch_unwind(|| {
+        VHACD::decompose(&VHACDParameters::default(), &pts, &faces, true)
+            .compute_exact_convex_hulls(&pts, &faces)
+    })
+    .map_err(|_| {
+        bad(mesh::MeshError::Degenerate(
+            "its convex decomposition failed".into(),
+        ))
+    })?;
+    let mut parts = Vec::new();
+    for (hull, _) in hulls {
+        let hp: Vec<nalgebra::Point3<f64>> = hull
+            .iter()
+            .map(|p| nalgebra::Point3::new(p.x as f64, p.y as f64, p.z as f64))
+            .collect();
+        // A sliver part that bounds no volume adds nothing to contact.
+        if let Ok((vertices, triangles)) = mesh::convex_hull(&hp) {
+            parts.push(Geometry::ConvexMesh {
+                vertices,
+                triangles,
+                source: file.clone(),
+            });
+        }
+    }
+    if parts.is_empty() {
+        return Err(bad(mesh::MeshError::Degenerate(
+            "its convex decomposition has no part with a volume".into(),
+        )));
+    }
+    Ok(parts)
 }
 
 /// Resolves a URDF mesh reference. `package://NAME/rest` (also `package:///NAME/rest`) is
