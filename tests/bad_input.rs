@@ -675,3 +675,28 @@ fn a_non_convex_mesh_is_split_into_convex_parts_when_asked() {
         "{parts} kg in {n} parts"
     );
 }
+
+#[test]
+fn a_texture_without_a_file_and_an_undeclared_xacro_prefix_load_with_warnings() {
+    let urdf = robot(&joint("j", "palm", "a", AXIS_LIMIT))
+        .replace(
+            "<robot name=\"t\">",
+            "<robot name=\"t\">\n  <material name=\"m\"><color rgba=\"1 1 1 1\"/><texture/></material>\n  <xacro:property name=\"len\" value=\"0.05\"/>",
+        )
+        .replace("<link name=\"a\">", "<link name=\"a\" xacro:if=\"1\">");
+    let hand = HandModel::load(setup(&urdf, "").join("hand.toml")).unwrap();
+    assert_eq!(hand.num_joints(), 1);
+    let w = hand.warnings.join("\n");
+    assert!(
+        w.contains("<texture/> element(s) without a filename"),
+        "{w}"
+    );
+    assert!(
+        w.contains("without a declaration") && w.contains("xacro"),
+        "{w}"
+    );
+    // A genuine syntax error still names its line.
+    let broken = urdf.replace("<link name=\"palm\">", "<link name=\"palm\"");
+    let e = load_err(&setup(&broken, ""));
+    assert!(e.contains("not a valid URDF document"), "{e}");
+}

@@ -23,11 +23,12 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
         source,
     })?;
     check_finite_attributes(&text, path)?;
+    let mut warnings = Vec::new();
+    let text = tolerate(&text, path, &mut warnings);
     let robot = urdf_rs::read_from_string(&text).map_err(|e| ModelError::UrdfSyntax {
         path: path.to_path_buf(),
         msg: syntax_message(&text, &e.to_string()),
     })?;
-    let mut warnings = Vec::new();
     let tree = Tree::new(&robot, path)?;
     check_magnitudes(&robot, path)?;
     let no_collision: Vec<&str> = robot
@@ -802,6 +803,84 @@ pub(crate) fn resolve_mesh_path(
                 looked.join(", ")
             )
         })
+}
+
+/// What ROS's own parser tolerates and urdf-rs does not, made acceptable without moving a
+/// line: a `<texture/>` without a filename (visual only) is blanked, and a namespace prefix
+/// used without its `xmlns:` declaration (an unexpanded xacro file's `xacro:` tags) is
+/// declared on `<robot>`. Each is a warning.
+fn tolerate(text: &str, path: &Path, warnings: &mut Vec<String>) -> String {
+    let mut out = text.to_string();
+    // Textures without a filename.
+    let mut blanked = 0;
+    let mut from = 0;
+    while let Some(off) = out[from..].find("<texture") {
+        let start = from + off;
+        let Some(end) = out[start..].find('>').map(|e| start + e + 1) else {
+            break;
+        };
+        let tag = &out[start..end];
+        if tag.ends_with("/>") && !tag.contains("filename") {
+            let blank: String = tag
+                .chars()
+                .map(|c| if c == '\n' { '\n' } else { ' ' })
+                .collect();
+            out.replace_range(start..end, &blank);
+            blanked += 1;
+        }
+        from = end;
+    }
+    if blanked > 0 {
+        warnings.push(format!(
+            "{}: {blanked} <texture/> element(s) without a filename ignored (visual only)",
+            path.display()
+        ));
+    }
+    // Undeclared namespace prefixes in tag and attribute names.
+    let mut prefixes = std::collections::BTreeSet::new();
+    for (i, _) in out.match_indices('<') {
+        let rest = &out[i + 1..];
+        if rest.starts_with('!') || rest.starts_with('?') || rest.starts_with('/') {
+            continue;
+        }
+        let tag = &rest[..rest.find('>').unwrap_or(rest.len())];
+        let name: String = tag
+            .chars()
+            .take_while(|c| !c.is_whitespace() && *c != '/')
+            .collect();
+        let attrs = tag
+            .split_whitespace()
+            .skip(1)
+            .filter_map(|t| t.split_once('=').map(|(a, _)| a));
+        for n in std::iter::once(name.as_str()).chain(attrs) {
+            if let Some((p, _)) = n.split_once(':')
+                && !p.is_empty()
+                && p != "xml"
+                && p != "xmlns"
+                && p.chars()
+                    .all(|c| c.is_alphanumeric() || c == '_' || c == '-')
+                && !out.contains(&format!("xmlns:{p}="))
+            {
+                prefixes.insert(p.to_string());
+            }
+        }
+    }
+    if !prefixes.is_empty()
+        && let Some(robot) = out.find("<robot")
+    {
+        let at = robot + "<robot".len();
+        let decl: String = prefixes
+            .iter()
+            .map(|p| format!(" xmlns:{p}=\"urn:tactile-grasp:undeclared:{p}\""))
+            .collect();
+        out.insert_str(at, &decl);
+        warnings.push(format!(
+            "{}: namespace prefix(es) used without a declaration, declared and their elements ignored (an unexpanded xacro file?): {}",
+            path.display(),
+            prefixes.into_iter().collect::<Vec<_>>().join(", ")
+        ));
+    }
+    out
 }
 
 /// The parser's message, on one line, with a plain cause when the file ends early (the XML
