@@ -164,7 +164,24 @@ pub struct GraspSetup {
     /// Plan from the model ([`GraspSetup::model_plan`]) instead of recording the settled
     /// grasp (default false).
     pub plan_from_model: bool,
+    /// Squeeze to a normal force instead of by a distance: during the squeeze phase each
+    /// listed pad's joint targets move along its normal until its estimated normal force
+    /// reaches the target (default none).
+    pub squeeze_force: Option<SqueezeForce>,
 }
+
+/// A squeeze to a force: the target normal force of each listed pad, reached by a
+/// proportional loop on the tactile estimate during the squeeze phase.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SqueezeForce {
+    /// The pads that squeeze (by index) and each one's target normal force, N.
+    pub targets: Vec<(usize, f64)>,
+}
+
+/// How far a pad is pushed along its normal per newton of force error, per update (every
+/// 10 ms of the squeeze phase), m/N: a fifth of the compliance of a 300 N/m fingertip, so
+/// the loop closes in about 0.15 s without overshoot on the project's hands.
+pub const SQUEEZE_GAIN: f64 = 0.2 / 300.0;
 
 /// The closing strategy "close each finger until its pad touches, then squeeze": each
 /// finger's joints ramp from the open pose towards `toward`; a finger stops where its pad's
@@ -304,6 +321,7 @@ impl GraspSetup {
             close_until_contact: None,
             planned_object: None,
             plan_from_model: false,
+            squeeze_force: None,
         })
     }
 
@@ -331,6 +349,7 @@ impl GraspSetup {
             close_until_contact: None,
             planned_object: None,
             plan_from_model: false,
+            squeeze_force: None,
         })
     }
 
@@ -365,6 +384,7 @@ impl GraspSetup {
             close_until_contact: None,
             planned_object: None,
             plan_from_model: false,
+            squeeze_force: None,
         })
     }
 

@@ -20,6 +20,7 @@ mod scenario_fuzz;
 mod sensor_model;
 mod sim_contacts;
 mod sim_input;
+mod squeeze;
 mod tactile;
 mod true_slip;
 mod wrist;

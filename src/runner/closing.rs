@@ -2,6 +2,7 @@
 //! the grasp (or close each finger until its pad touches), squeeze on the table, tare the
 //! pads, remove the table, settle.
 
+use super::outcome::SqueezeFigures;
 use crate::estimate::Perception;
 use crate::grasp::{GraspSetup, HoldTest};
 use crate::model::HandModel;
@@ -11,7 +12,7 @@ use nalgebra::DVector;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 /// How the closing phase ended.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub(super) struct Closed {
     /// The physics diverged (the phase stopped there).
     pub diverged: bool,
@@ -19,6 +20,8 @@ pub(super) struct Closed {
     pub max_limit_violation: f64,
     /// Stopped by the caller before its end.
     pub interrupted: bool,
+    /// With a squeeze to a force: how close the pads came.
+    pub squeeze: Option<SqueezeFigures>,
 }
 
 /// Runs the closing phase on `world` (object added, ground present), keeping the sensors,
@@ -60,6 +63,12 @@ pub(super) fn close(
     let mut touched_at: Vec<Option<f64>> = vec![None; hand.pads.len()];
     let mut targets_now = open.clone();
     let mut interrupted = false;
+    let mut squeeze = setup.squeeze_force.as_ref().map(|sf| SqueezeFigures {
+        targets: sf.targets.clone(),
+        final_true: vec![0.0; sf.targets.len()],
+        max_true: vec![0.0; sf.targets.len()],
+        final_estimated: vec![0.0; sf.targets.len()],
+    });
     for i in 0..total_closing {
         if stop.load(Ordering::Relaxed) {
             interrupted = true;
@@ -99,6 +108,21 @@ pub(super) fn close(
             let squeezed = crate::grasp::squeeze_targets(hand, &targets_now, &pads, c.squeeze);
             world.set_joint_targets(squeezed.as_slice())?;
         }
+        // Squeeze to a force: a proportional loop on each pad's estimated normal force,
+        // every 10 steps of the squeeze phase.
+        let squeezing = i >= n_close && i < tare_at;
+        if let Some(sf) = &setup.squeeze_force
+            && squeezing
+            && (i - n_close) % 10 == 0
+        {
+            for &(p, target) in &sf.targets {
+                let e = &perception.estimates()[p];
+                let f = if e.in_contact { e.f_n } else { 0.0 };
+                let depth = crate::grasp::SQUEEZE_GAIN * (target - f);
+                targets_now = crate::grasp::squeeze_targets(hand, &targets_now, &[p], depth);
+            }
+            world.set_joint_targets(targets_now.as_slice())?;
+        }
         if i == tare_at {
             perception.tare();
             world.remove_ground();
@@ -113,10 +137,27 @@ pub(super) fn close(
         tactile.step(world, truth);
         world.read_joint_positions(q);
         perception.update(q, tactile.readings());
+        if let (Some(sf), Some(fig)) = (&setup.squeeze_force, squeeze.as_mut())
+            && squeezing
+        {
+            for (k, &(p, _)) in sf.targets.iter().enumerate() {
+                let t = &truth.pads[p];
+                let f = if t.in_contact {
+                    t.contact.normal_force
+                } else {
+                    0.0
+                };
+                fig.max_true[k] = fig.max_true[k].max(f);
+                fig.final_true[k] = f;
+                let e = &perception.estimates()[p];
+                fig.final_estimated[k] = if e.in_contact { e.f_n } else { 0.0 };
+            }
+        }
     }
     Ok(Closed {
         diverged,
         max_limit_violation,
         interrupted,
+        squeeze,
     })
 }

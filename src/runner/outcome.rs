@@ -44,6 +44,20 @@ pub struct HoldFigures {
     pub hand_force: f64,
 }
 
+/// A squeeze to a force in the closing phase (`[grasp] squeeze_force`): its target and what
+/// each squeezing pad's true normal force did during the squeeze phase.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SqueezeFigures {
+    /// The squeezing pads (by index) and their target normal forces, N.
+    pub targets: Vec<(usize, f64)>,
+    /// Each pad's true normal force at the end of the squeeze phase, N.
+    pub final_true: Vec<f64>,
+    /// Each pad's largest true normal force during the squeeze phase, N.
+    pub max_true: Vec<f64>,
+    /// Each pad's estimated normal force at the end of the squeeze phase, N.
+    pub final_estimated: Vec<f64>,
+}
+
 /// How a trial ended.
 #[derive(Clone, Debug)]
 pub struct TrialOutcome {
@@ -51,6 +65,8 @@ pub struct TrialOutcome {
     pub hold: HoldFigures,
     /// The run was stopped before the end of its main phase (the outcome covers what ran).
     pub interrupted: bool,
+    /// With `[grasp] squeeze_force`: how the squeeze to a force went.
+    pub squeeze: Option<SqueezeFigures>,
     /// The controller's name.
     pub controller: String,
     /// What happened to the object (see [`crate::outcome`]).

@@ -78,6 +78,7 @@ pub struct Trial<'a> {
     max_limit_violation: f64,
     /// Stopped by the caller (in the closing phase, or by `run_trial_until`).
     interrupted: bool,
+    squeeze: Option<super::SqueezeFigures>,
 }
 
 impl<'a> Trial<'a> {
@@ -223,6 +224,7 @@ impl<'a> Trial<'a> {
             max_drop: 0.0,
             max_limit_violation,
             interrupted: closed.interrupted,
+            squeeze: closed.squeeze,
         })
     }
 
@@ -484,6 +486,7 @@ impl<'a> Trial<'a> {
         };
         TrialOutcome {
             interrupted: self.interrupted,
+            squeeze: self.squeeze,
             hold,
             settling,
             controller: self.controller.name().to_string(),

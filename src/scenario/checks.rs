@@ -159,6 +159,31 @@ impl Scenario {
             }
         }
         within(g.squeeze, 0.0, 0.05, "grasp.squeeze", "a distance", "m")?;
+        if let Some(sf) = &g.squeeze_force {
+            match sf {
+                super::SqueezeForceSpec::All(f) => {
+                    positive_up_to(*f, 50.0, "grasp.squeeze_force", "a normal force", "N")?
+                }
+                super::SqueezeForceSpec::PerPad(m) => {
+                    for (n, f) in m {
+                        positive_up_to(
+                            *f,
+                            50.0,
+                            &format!("grasp.squeeze_force.{n}"),
+                            "a normal force",
+                            "N",
+                        )?;
+                    }
+                }
+            }
+            if g.squeeze > 0.0 {
+                return err(
+                    &["grasp", "squeeze_force"],
+                    "give either `squeeze` (a distance) or `squeeze_force` (a force), not both"
+                        .into(),
+                );
+            }
+        }
         for (k, v) in [
             ("close_time", g.close_time),
             ("squeeze_time", g.squeeze_time),

@@ -1,7 +1,7 @@
 //! A validated scenario compiled to what the runner takes: the objects, the grasp setup
 //! and the trial settings.
 
-use super::{ObjectSpecToml, PlanSource, PoseSpec, Scenario, ShapeSpec};
+use super::{ObjectSpecToml, PlanSource, PoseSpec, Scenario, ShapeSpec, SqueezeForceSpec};
 use crate::estimate::EstimatorConfig;
 use crate::grasp::{GraspSetup, HoldTest};
 use crate::model::HandModel;
@@ -136,6 +136,29 @@ impl Scenario {
             close_until_contact,
             planned_object: Some(self.planned_object()?),
             plan_from_model: self.grasp.plan == PlanSource::Model,
+            squeeze_force: match &self.grasp.squeeze_force {
+                None => None,
+                Some(SqueezeForceSpec::All(f)) => Some(crate::grasp::SqueezeForce {
+                    targets: pads.iter().map(|p| (*p, *f)).collect(),
+                }),
+                Some(SqueezeForceSpec::PerPad(m)) => Some(crate::grasp::SqueezeForce {
+                    targets: m
+                        .iter()
+                        .map(|(n, f)| {
+                            hand.pads
+                                .iter()
+                                .position(|p| &p.name == n)
+                                .map(|p| (p, *f))
+                                .ok_or_else(|| {
+                                    FieldError::at(
+                                        &["grasp", "squeeze_force", n],
+                                        format!("no pad '{n}'"),
+                                    )
+                                })
+                        })
+                        .collect::<Result<_, _>>()?,
+                }),
+            },
         })
     }
 

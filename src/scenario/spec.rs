@@ -172,6 +172,12 @@ pub struct GraspSpec {
     /// Then push pads this far further along their normals, m (default 0).
     #[serde(default)]
     pub squeeze: f64,
+    /// Instead of `squeeze`: squeeze to a normal force, N, in (0, 50], by a force loop on
+    /// the tactile reading during the squeeze phase: one force for every pad of
+    /// `squeeze_pads` (`squeeze_force = 2.0`), or one per pad by name (`squeeze_force =
+    /// { index = 1.0, thumb = 3.0 }`; pads not named keep their targets). Default none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub squeeze_force: Option<SqueezeForceSpec>,
     /// Which pads the squeeze pushes, by name (default: every pad).
     pub squeeze_pads: Option<Vec<String>>,
     /// Instead of `pose`/`joints`: close each finger towards this named pose until its pad
@@ -194,6 +200,16 @@ pub struct GraspSpec {
     /// `"settled"`, the executed grasp once it has settled (default `"settled"`).
     #[serde(default)]
     pub plan: PlanSource,
+}
+
+/// `[grasp] squeeze_force`: one normal force for every squeezing pad, or one per pad.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(untagged)]
+pub enum SqueezeForceSpec {
+    /// The same force for every pad of `squeeze_pads`, N.
+    All(f64),
+    /// A force per pad, by pad name, N.
+    PerPad(BTreeMap<String, f64>),
 }
 
 /// Where a trial's plan comes from (`[grasp] plan`).
