@@ -585,3 +585,37 @@ fn a_device_named_as_the_object_mesh_is_refused_at_once() {
         "{e}"
     );
 }
+
+#[test]
+fn a_squeeze_force_is_a_force_in_range_on_pads_the_hand_has() {
+    let p = variant(|t| {
+        t.replace(
+            "pose = \"pinch_cube50\"",
+            "pose = \"pinch_cube50\"\nsqueeze_force = 80.0",
+        )
+    });
+    let e = bad(&p);
+    assert!(
+        e.contains("grasp.squeeze_force") && e.contains("(0, 50] N"),
+        "{e}"
+    );
+    let p = variant(|t| {
+        t.replace(
+            "pose = \"pinch_cube50\"",
+            "pose = \"pinch_cube50\"\nsqueeze_force = { pinky = 1.0 }",
+        )
+    });
+    let e = bad(&p);
+    assert!(
+        e.contains("grasp.squeeze_force.pinky") && e.contains("thumb"),
+        "{e}"
+    );
+    let p = variant(|t| {
+        t.replace(
+            "pose = \"pinch_cube50\"",
+            "pose = \"pinch_cube50\"\nsqueeze = 0.002\nsqueeze_force = 1.0",
+        )
+    });
+    let e = bad(&p);
+    assert!(e.contains("not both"), "{e}");
+}

@@ -312,6 +312,20 @@ impl Scenario {
                 ),
             );
         }
+        if let Some(super::SqueezeForceSpec::PerPad(m)) = &self.grasp.squeeze_force {
+            for n in m.keys() {
+                if !hand.pads.iter().any(|p| &p.name == n) {
+                    let names: Vec<&str> = hand.pads.iter().map(|p| p.name.as_str()).collect();
+                    return err(
+                        &["grasp", "squeeze_force", n],
+                        format!(
+                            "no pad '{n}' on this hand (expected one of: {})",
+                            names.join(", ")
+                        ),
+                    );
+                }
+            }
+        }
         // Pad names are resolved here, once, by the compiler the runner uses.
         if let Err(e) = Timeline::new(&self.perturbations, hand) {
             let (line, col) = locate(text, &e.keys());
