@@ -341,7 +341,10 @@ pub fn qp_tick_us(
     let input = fx.input();
     let mut delta = vec![0.0; fx.q.len()];
     let status = qp.control(&input, &mut delta).status;
+    // Each timed tick starts from a fresh decision state: on the same input twice, the
+    // decision flow would otherwise hold after the first solve (and time the hold).
     let us = time_us(samples, 20, || {
+        qp.reset();
         black_box(qp.control(&input, &mut delta).cost);
     });
     // The solve alone, on the same data.
