@@ -12,7 +12,7 @@ use nalgebra::{DVector, Isometry3, Matrix3, Unit, Vector3};
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 
-/// Below this mass a link's non-positive-semi-definite inertia is taken for a placeholder
+/// Below this mass a link's non-positive-semi-definite inertia is taken for a stand-in link
 /// and recomputed from its geometry (with a warning) instead of refused, kg.
 const LIGHT_LINK: f64 = 0.01;
 
@@ -91,7 +91,7 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
             .iter()
             .any(|e| *e < -1e-12 * tensor.norm().max(1e-30));
         // What ROS tools tolerate: a massless link with a stray inertia, or a light link
-        // (placeholder, sensor frame) whose inertia is not positive semi-definite, gets its
+        // (a stand-in or sensor-frame link) whose inertia is not positive semi-definite, gets its
         // mass properties from its collision geometry, with a warning.
         let degenerate = !missing && (m == 0.0 || (not_psd && m > 0.0 && m < LIGHT_LINK));
         if degenerate {

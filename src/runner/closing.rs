@@ -128,7 +128,6 @@ pub(super) fn close(
             world.remove_ground();
         }
         let status = world.step();
-        max_limit_violation = max_limit_violation.max(world.max_limit_violation());
         if status == StepStatus::Diverged {
             diverged = true;
             break;
@@ -136,6 +135,7 @@ pub(super) fn close(
         world.ground_truth_into(truth);
         tactile.step(world, truth);
         world.read_joint_positions(q);
+        max_limit_violation = max_limit_violation.max(world.limit_violation(q));
         perception.update(q, tactile.readings());
         if let (Some(sf), Some(fig)) = (&setup.squeeze_force, squeeze.as_mut())
             && squeezing

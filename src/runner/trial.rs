@@ -280,9 +280,6 @@ impl<'a> Trial<'a> {
         let t1 = Instant::now();
         self.physics_time += (t1 - t0).as_secs_f64();
         self.steps += 1;
-        self.max_limit_violation = self
-            .max_limit_violation
-            .max(self.world.max_limit_violation());
         let drop = self.world.object_com(self.obj).coords.dot(&self.down) - self.z0;
         self.max_drop = self.max_drop.max(drop);
         if status == StepStatus::Diverged {
@@ -316,6 +313,7 @@ impl<'a> Trial<'a> {
         }
         self.tactile.step(world, &self.truth);
         world.read_joint_positions(&mut self.q);
+        self.max_limit_violation = self.max_limit_violation.max(world.limit_violation(&self.q));
         let est = self.perception.update(&self.q, self.tactile.readings());
         for (a, e) in self.acc.iter_mut().zip(est) {
             a.add(e);

@@ -364,8 +364,21 @@ impl World {
                 JointKind::Revolute => c[3] as f64,
                 JointKind::Prismatic => c[0] as f64,
             };
-            worst = worst.max((self.lower[j] - v).max(v - self.upper[j]).max(0.0));
+            worst = worst.max(self.violation(j, v));
         }
         worst
+    }
+
+    /// [`World::max_limit_violation`] of joint values already read (by
+    /// [`World::read_joint_positions`]), without reading the joints again.
+    pub fn limit_violation(&self, q: &[f64]) -> f64 {
+        q.iter()
+            .enumerate()
+            .fold(0.0, |worst: f64, (j, v)| worst.max(self.violation(j, *v)))
+    }
+
+    /// How far joint `j` at `v` is beyond its limits, rad (0 within them).
+    fn violation(&self, j: usize, v: f64) -> f64 {
+        (self.lower[j] - v).max(v - self.upper[j]).max(0.0)
     }
 }
