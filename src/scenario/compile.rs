@@ -6,7 +6,7 @@ use crate::estimate::EstimatorConfig;
 use crate::grasp::{GraspSetup, HoldTest};
 use crate::model::HandModel;
 use crate::runner::TrialConfig;
-use crate::sim::{HandPlacement, ObjectShape, ObjectSpec, WorldConfig};
+use crate::sim::{HandPlacement, ObjectShape, ObjectSpec};
 use crate::timeline::Timeline;
 use crate::validate::FieldError;
 use nalgebra::Vector3;
@@ -172,7 +172,6 @@ impl Scenario {
             .enumerate()
             .map(|(i, o)| to_object(o).map_err(|e| e.under(&format!("extra_objects.{i}"))))
             .collect::<Result<Vec<_>, _>>()?;
-        let w = &self.world;
         let mut estimator = EstimatorConfig::default();
         if let Some(mu) = self.controller.mu {
             estimator.mu = mu;
@@ -182,15 +181,7 @@ impl Scenario {
         let sensor = self.sensor.model();
         estimator.pressure_threshold = 3.0 * sensor.noise_std;
         Ok(TrialConfig {
-            world: WorldConfig {
-                dt: w.dt,
-                gravity: w.gravity,
-                solver_iterations: w.solver_iterations,
-                pgs_iterations: w.pgs_iterations,
-                friction_in_bias_pass: w.friction_in_bias_pass,
-                hand_friction: w.hand_friction,
-                ..Default::default()
-            },
+            world: self.world.config(),
             sensor,
             estimator,
             slip_detector: Default::default(),

@@ -67,6 +67,22 @@ impl Default for WorldSpec {
     }
 }
 
+impl WorldSpec {
+    /// As the runtime settings: these fields over [`WorldConfig`]'s defaults (the inverse
+    /// of `WorldSpec::default`).
+    pub fn config(&self) -> WorldConfig {
+        WorldConfig {
+            dt: self.dt,
+            gravity: self.gravity,
+            solver_iterations: self.solver_iterations,
+            pgs_iterations: self.pgs_iterations,
+            friction_in_bias_pass: self.friction_in_bias_pass,
+            hand_friction: self.hand_friction,
+            ..Default::default()
+        }
+    }
+}
+
 /// `[hand]`: which hand and where.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
