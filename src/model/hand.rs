@@ -299,8 +299,11 @@ pub struct HandDescription {
     pub source: PathBuf,
 }
 
+/// Density of links without `<inertial>` when `hand.toml` names none, kg/m³.
+pub const DEFAULT_DENSITY: f64 = 1000.0;
+
 fn default_density() -> f64 {
-    1000.0
+    DEFAULT_DENSITY
 }
 
 impl HandDescription {

@@ -16,6 +16,7 @@ mod error;
 mod geometry;
 mod hand;
 mod inertia;
+pub mod init;
 pub mod kinematics;
 mod mesh;
 mod urdf;
@@ -27,7 +28,7 @@ pub use hand::{
     ActuatorConfig, ActuatorOverride, HandDescription, JointDefaults, PadDescription, PadShape,
     TaxelGrid,
 };
-pub use hand::{SENSING_DEPTH, SENSING_EDGE, line_col, rpy_isometry};
+pub use hand::{DEFAULT_DENSITY, Origin, SENSING_DEPTH, SENSING_EDGE, line_col, rpy_isometry};
 pub use inertia::Inertial;
 pub use kinematics::{Kinematics, LinkPoses};
 pub use mesh::MeshError;

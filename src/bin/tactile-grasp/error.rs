@@ -30,6 +30,15 @@ pub enum CliError {
         /// What was expected.
         message: String,
     },
+    /// A file the command writes exists and may not be replaced, or cannot be written
+    /// (exit 2).
+    #[error("{}: {message}", path.display())]
+    Output {
+        /// The file.
+        path: std::path::PathBuf,
+        /// What went wrong.
+        message: String,
+    },
     /// A trial failed while it ran (exit 3).
     #[error(transparent)]
     Run(#[from] RunError),

@@ -9,6 +9,13 @@ use tactile_grasp::validate::limits;
 #[error("{0}")]
 pub struct BadValue(String);
 
+impl BadValue {
+    /// A bad value, with what was expected.
+    pub fn new(message: String) -> Self {
+        BadValue(message)
+    }
+}
+
 /// A seed: any unsigned 64-bit integer (`-1` is refused with its range, not taken for a
 /// flag: give the flag `allow_hyphen_values`).
 pub fn seed(s: &str) -> Result<u64, BadValue> {
