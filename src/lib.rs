@@ -26,6 +26,7 @@ pub mod outcome;
 pub mod plots;
 pub mod pool;
 pub mod probe;
+pub mod quality;
 pub mod refine;
 pub mod report;
 pub mod runner;
