@@ -31,6 +31,7 @@ pub mod refine;
 pub mod report;
 pub mod runner;
 pub mod scenario;
+pub mod search;
 pub mod sim;
 pub mod tactile;
 pub mod timeline;

@@ -9,6 +9,7 @@ mod cli;
 mod closed_loop;
 mod first_grasp;
 mod friction_belief;
+mod grasp_search;
 mod hand_init;
 mod kinematics;
 mod montecarlo;

@@ -138,6 +138,7 @@ impl Scenario {
             g.pose.is_some(),
             g.joints.is_some(),
             g.close_toward.is_some(),
+            g.search.is_some(),
         ]
         .iter()
         .filter(|b| **b)
@@ -145,7 +146,7 @@ impl Scenario {
         if given != 1 {
             return err(
                 &["grasp"],
-                "expected exactly one of `pose` (a named pose), `joints`, or `close_toward` (close until contact)".into(),
+                "expected exactly one of `pose` (a named pose), `joints`, `close_toward` (close until contact) or `search` (a grasp search)".into(),
             );
         }
         if let Some(j) = &g.joints {
@@ -311,6 +312,16 @@ impl Scenario {
                     names.join(", ")
                 ),
             );
+        }
+        // A search that finds nothing is a located error here, not a failed trial.
+        if let Err(e) = self.searched_grasp(hand) {
+            let (line, col) = locate(text, &e.keys());
+            return Err(ScenarioError::Field {
+                path: path.to_path_buf(),
+                line,
+                col,
+                source: e,
+            });
         }
         if let Some(super::SqueezeForceSpec::PerPad(m)) = &self.grasp.squeeze_force {
             for n in m.keys() {

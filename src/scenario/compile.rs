@@ -79,9 +79,106 @@ pub fn to_object(o: &ObjectSpecToml) -> Result<ObjectSpec, FieldError> {
 }
 
 impl Scenario {
+    /// The settings of `[grasp] search` against `hand` (pad names resolved), `None` when
+    /// the scenario names its grasp otherwise.
+    pub fn search_config(
+        &self,
+        hand: &HandModel,
+    ) -> Result<Option<crate::search::SearchConfig>, FieldError> {
+        let Some(s) = &self.grasp.search else {
+            return Ok(None);
+        };
+        if s.pads.is_empty() {
+            return Err(FieldError::at(
+                &["grasp", "search", "pads"],
+                "expected at least one pad name",
+            ));
+        }
+        if !(1..=10_000).contains(&s.starts) {
+            return Err(FieldError::at(
+                &["grasp", "search", "starts"],
+                format!(
+                    "expected 1..=10000 starting configurations, got {}",
+                    s.starts
+                ),
+            ));
+        }
+        let pads = s
+            .pads
+            .iter()
+            .map(|n| {
+                hand.pads.iter().position(|p| &p.name == n).ok_or_else(|| {
+                    let names: Vec<&str> = hand.pads.iter().map(|p| p.name.as_str()).collect();
+                    FieldError::at(
+                        &["grasp", "search", "pads"],
+                        format!(
+                            "no pad '{n}' on this hand (expected one of: {})",
+                            names.join(", ")
+                        ),
+                    )
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let mut distinct = pads.clone();
+        distinct.sort_unstable();
+        distinct.dedup();
+        if distinct.len() != pads.len() {
+            return Err(FieldError::at(
+                &["grasp", "search", "pads"],
+                "expected each pad once",
+            ));
+        }
+        Ok(Some(crate::search::SearchConfig {
+            pads,
+            starts: s.starts,
+            seed: s.seed,
+            ..Default::default()
+        }))
+    }
+
+    /// The joint values `[grasp] search` finds for `hand` (see [`crate::search`]): the
+    /// `rank`-th grasp of the object at its nominal pose, in the palm frame.
+    pub fn searched_grasp(
+        &self,
+        hand: &HandModel,
+    ) -> Result<Option<nalgebra::DVector<f64>>, FieldError> {
+        let Some(cfg) = self.search_config(hand)? else {
+            return Ok(None);
+        };
+        let rank = self.grasp.search.as_ref().map_or(0, |s| s.rank);
+        let planned = self.planned_object()?;
+        let in_palm = self.hand.palm.isometry().inverse() * planned.pose;
+        // The table (z = 0) is there while the hand closes.
+        let cfg = crate::search::SearchConfig {
+            table: Some(crate::search::Table {
+                up: planned.pose.rotation.inverse() * Vector3::z(),
+                height: planned.pose.translation.z,
+            }),
+            ..cfg
+        };
+        let report = crate::search::search(hand, &planned.shape, &in_palm, &cfg)
+            .map_err(|e| FieldError::at(&["grasp", "search"], e.to_string()))?;
+        match report.candidates.get(rank) {
+            Some(c) => Ok(Some(c.q.clone())),
+            None => Err(FieldError::at(
+                &["grasp", "search"],
+                format!(
+                    "found {} grasp(s), no grasp of rank {rank}: of {} starts {} reached the object's surface with the pads' normals opposed and {} of those entered the object or the table; move the object or the palm, or add starts",
+                    report.candidates.len(),
+                    report.starts,
+                    report.converged,
+                    report.penetrating
+                ),
+            )),
+        }
+    }
+
     /// The grasp setup: placement, object and grasp targets.
     pub fn setup(&self, hand: &HandModel) -> Result<GraspSetup, FieldError> {
         let mut q = hand.poses["open"].clone();
+        if let Some(found) = self.searched_grasp(hand)? {
+            q = found;
+        }
         if let Some(p) = &self.grasp.pose {
             q = hand
                 .poses

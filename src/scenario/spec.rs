@@ -199,6 +199,11 @@ pub struct GraspSpec {
     /// Instead of `pose`/`joints`: close each finger towards this named pose until its pad
     /// touches (by the tactile contact flag), then push `squeeze` m along the normals.
     pub close_toward: Option<String>,
+    /// Instead of `pose`/`joints`/`close_toward`: find the grasp by a search over the
+    /// hand's kinematics for the object at its nominal pose (see [`SearchSpec`]); then
+    /// `squeeze` or `squeeze_force` as for a named pose. Default none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub search: Option<SearchSpec>,
     /// Ramp time from the open pose to the grasp, s, in [0, 60] (default
     /// [`HoldTest::close_time`]).
     #[serde(default = "d_close")]
@@ -216,6 +221,38 @@ pub struct GraspSpec {
     /// `"settled"`, the executed grasp once it has settled (default `"settled"`).
     #[serde(default)]
     pub plan: PlanSource,
+}
+
+/// `[grasp] search = { pads = [...] }`: the grasp pose found by [`crate::search::search`]:
+/// joint values where the named pads' centres touch the object at its nominal pose (no
+/// `pose_error`) with their normals opposed to its surface, within the joint limits and
+/// without the hand entering it, ranked by force closure and the Ferrari–Canny ε. The
+/// ranking uses the estimator's prior friction ([`crate::sim::DEFAULT_FRICTION`]), not the
+/// object's. It runs when the scenario is checked and again for every trial (about 0.1 s
+/// for three Allegro fingers).
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SearchSpec {
+    /// The pads that must touch the object, by name (at least one).
+    pub pads: Vec<String>,
+    /// Seeded starting configurations, in 1..=10000 (default
+    /// [`crate::search::SearchConfig::starts`]).
+    #[serde(default = "d_starts")]
+    pub starts: usize,
+    /// Seed of the starting configurations (default [`crate::search::SearchConfig::seed`]).
+    #[serde(default = "d_search_seed")]
+    pub seed: u64,
+    /// Which grasp of the ranking to take, 0 for the best (default 0).
+    #[serde(default)]
+    pub rank: usize,
+}
+
+fn d_starts() -> usize {
+    crate::search::SearchConfig::default().starts
+}
+
+fn d_search_seed() -> u64 {
+    crate::search::SearchConfig::default().seed
 }
 
 /// `[grasp] squeeze_force`: one normal force for every squeezing pad, or one per pad.

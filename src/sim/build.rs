@@ -11,7 +11,7 @@ fn x_to(axis: &Vector3<f64>) -> UnitQuaternion<f64> {
     })
 }
 
-fn shape_collider(g: &Geometry) -> (ColliderBuilder, Isometry3<f64>) {
+pub(crate) fn shape_collider(g: &Geometry) -> (ColliderBuilder, Isometry3<f64>) {
     match g {
         Geometry::Box { half_extents: h } => (
             ColliderBuilder::cuboid(h.x as f32, h.y as f32, h.z as f32),

@@ -27,6 +27,7 @@ mod build;
 mod config;
 mod world;
 
+pub(crate) use build::shape_collider;
 pub use config::{GroundConfig, HandPlacement, WorldConfig};
 
 /// Why a world could not be built or a command was refused.
