@@ -20,7 +20,7 @@ pub const CONE_EDGES: usize = 8;
 /// a facet normal through nearly dependent points (1e-16 / joggle), which keeps every
 /// visibility test consistent (1e-9 was not, on the 6-cube); ε and the volume are exact
 /// to this relative precision.
-const JOGGLE: f64 = 1e-6;
+pub const JOGGLE: f64 = 1e-6;
 
 /// One contact of a grasp: where it is and which way it pushes.
 #[derive(Clone, Copy, Debug, PartialEq)]
