@@ -33,6 +33,7 @@ pub mod runner;
 pub mod scenario;
 pub mod search;
 pub mod sim;
+pub mod survey;
 pub mod tactile;
 pub mod timeline;
 pub mod validate;

@@ -382,23 +382,47 @@ fn absurd_magnitudes_in_a_urdf_are_refused_with_the_element() {
 }
 
 #[test]
-fn an_inertia_that_violates_the_triangle_inequality_is_refused() {
+fn an_inertia_that_violates_the_triangle_inequality_is_balanced_with_a_warning() {
+    // CAD exports break the inequality; ROS tools load them. The two smaller moments are
+    // scaled to sum to the largest (1e-5 + 1e-5 -> 5e-5 + 5e-5 against 1e-4).
     let body = joint("j", "palm", "a", AXIS_LIMIT);
     let urdf = robot(&body).replace(
         r#"<link name="a">"#,
         r#"<link name="a"><inertial><mass value="0.1"/><inertia ixx="1e-5" ixy="0" ixz="0" iyy="1e-5" iyz="0" izz="1e-4"/></inertial>"#,
     );
-    let e = load_err(&setup(&urdf, ""));
+    let hand = HandModel::load(setup(&urdf, "").join("hand.toml")).unwrap();
     assert!(
-        e.contains("link 'a' <inertial> <inertia>") && e.contains("triangle inequality"),
-        "{e}"
+        hand.warnings
+            .iter()
+            .any(|w| w.contains("triangle inequality")
+                && w.contains("a (1.000e-5, 1.000e-5, 1.000e-4")),
+        "{:?}",
+        hand.warnings
     );
-    // On the boundary (a thin rod: 0 + I = I) it loads.
+    let b = hand.bodies.iter().find(|b| b.name == "a").unwrap();
+    let mut e: Vec<f64> = b
+        .inertial
+        .inertia
+        .symmetric_eigenvalues()
+        .iter()
+        .copied()
+        .collect();
+    e.sort_by(f64::total_cmp);
+    for (got, want) in e.iter().zip([5e-5, 5e-5, 1e-4]) {
+        assert!((got - want).abs() < 1e-12, "{e:?}");
+    }
+    // On the boundary (a thin rod: 0 + I = I) it loads unchanged, without the warning.
     let ok = robot(&body).replace(
         r#"<link name="a">"#,
         r#"<link name="a"><inertial><mass value="0.1"/><inertia ixx="1e-5" ixy="0" ixz="0" iyy="1e-5" iyz="0" izz="2e-5"/></inertial>"#,
     );
-    HandModel::load(setup(&ok, "").join("hand.toml")).unwrap();
+    let hand = HandModel::load(setup(&ok, "").join("hand.toml")).unwrap();
+    assert!(
+        !hand
+            .warnings
+            .iter()
+            .any(|w| w.contains("triangle inequality"))
+    );
 }
 
 #[test]
@@ -563,9 +587,34 @@ fn degenerate_mass_properties_of_light_links_are_recomputed_with_a_warning() {
             hand.warnings
         );
     }
-    // A 1 kg link with a negative moment is an error, not a placeholder.
-    let e = load_err(&setup(&with_inertial("1.0", "-1e-6"), ""));
-    assert!(e.contains("positive semi-definite"), "{e}");
+    // A 1 kg link with a negative moment keeps its kilogram; its inertia is the box's
+    // (2 x 2 x 5 cm), scaled to 1 kg: (0.02² + 0.05²)/12 about x and y, 2·0.02²/12 about z.
+    let hand =
+        HandModel::load(setup(&with_inertial("1.0", "-1e-6"), "").join("hand.toml")).unwrap();
+    let b = &hand.bodies[1].inertial;
+    assert!((b.mass - 1.0).abs() < 1e-12, "{}", b.mass);
+    let want = [
+        (0.02f64.powi(2) + 0.05f64.powi(2)) / 12.0,
+        (0.02f64.powi(2) + 0.05f64.powi(2)) / 12.0,
+        2.0 * 0.02f64.powi(2) / 12.0,
+    ];
+    for (k, w) in want.iter().enumerate() {
+        assert!(
+            (b.inertia[(k, k)] - w).abs() < 1e-12,
+            "{k}: {} vs {w}",
+            b.inertia[(k, k)]
+        );
+    }
+    assert!(
+        hand.warnings
+            .iter()
+            .any(|w| w.contains("keep their mass") && w.ends_with(": a")),
+        "{:?}",
+        hand.warnings
+    );
+    // Still refused: a negative mass.
+    let e = load_err(&setup(&with_inertial("-1.0", "1e-6"), ""));
+    assert!(e.contains("<mass>"), "{e}");
 }
 
 // Issue 15, part 4: OBJ and DAE collision meshes.
@@ -699,4 +748,81 @@ fn a_texture_without_a_file_and_an_undeclared_xacro_prefix_load_with_warnings() 
     let broken = urdf.replace("<link name=\"palm\">", "<link name=\"palm\"");
     let e = load_err(&setup(&broken, ""));
     assert!(e.contains("not a valid URDF document"), "{e}");
+}
+
+// Issue 15, part 5: what the URDF survey found refused that ROS tools load.
+
+#[test]
+fn zero_size_primitives_massless_frames_and_floating_joints_load_with_warnings() {
+    let urdf = format!(
+        r#"<?xml version="1.0"?>
+<robot name="t">
+  <link name="world"/>
+  <joint name="float" type="floating"><parent link="world"/><child link="palm"/></joint>
+  <link name="palm">{LINK_BOX}<collision><geometry><box size="0 0.1 0.1"/></geometry></collision></link>
+  <link name="a">{LINK_BOX}<collision><geometry><sphere radius="0"/></geometry></collision></link>
+  <link name="frame"/>
+{}
+  <joint name="f" type="revolute"><parent link="a"/><child link="frame"/>{AXIS_LIMIT}</joint>
+</robot>"#,
+        joint("j", "palm", "a", AXIS_LIMIT)
+    );
+    let hand = HandModel::load(setup(&urdf, "").join("hand.toml")).unwrap();
+    let warned = |s: &str| hand.warnings.iter().any(|w| w.contains(s));
+    // The zero-size shapes are gone (one box on the palm, one on `a`), the frame weighs 1 g,
+    // the floating joint is fixed (two actuated joints, j and f).
+    assert!(
+        warned("2 collision primitive(s) of size 0 skipped"),
+        "{:?}",
+        hand.warnings
+    );
+    assert!(
+        warned("given a floor of 1 g") && warned(": frame"),
+        "{:?}",
+        hand.warnings
+    );
+    assert!(
+        warned("held fixed") && warned(": float"),
+        "{:?}",
+        hand.warnings
+    );
+    assert_eq!(hand.num_joints(), 2);
+    let frame = hand.bodies.iter().find(|b| b.name == "frame").unwrap();
+    assert_eq!(frame.inertial.mass, 1e-3);
+    assert_eq!(
+        hand.bodies.iter().map(|b| b.shapes.len()).sum::<usize>(),
+        2,
+        "{:?}",
+        hand.bodies
+            .iter()
+            .map(|b| b.shapes.len())
+            .collect::<Vec<_>>()
+    );
+}
+
+#[test]
+fn visual_materials_with_non_ascii_names_duplicates_and_no_axis_xyz_load() {
+    // Unitree's Go2: several named materials (in Chinese) per <visual>; an <axis/> with no
+    // xyz (urdfdom takes x). Blanking must keep byte offsets (a multi-byte name shifted them).
+    let visual = r#"<visual><geometry><box size="0.01 0.01 0.01"/></geometry><material name="深色橡胶_001"><color rgba="0.6 0.7 0.8 1"/></material><material name="白色logo"><color rgba="1 1 1 1"/></material></visual>"#;
+    let urdf = robot(
+        r#"  <joint name="j" type="revolute"><parent link="palm"/><child link="a"/><axis/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>"#,
+    )
+    .replace(r#"<link name="a">"#, &format!(r#"<link name="a">{visual}"#));
+    let hand = HandModel::load(setup(&urdf, "").join("hand.toml")).unwrap();
+    assert!(
+        hand.warnings
+            .iter()
+            .any(|w| w.contains("2 <material> element(s) of <visual>")),
+        "{:?}",
+        hand.warnings
+    );
+    assert!(
+        hand.warnings
+            .iter()
+            .any(|w| w.contains("without xyz taken as x")),
+        "{:?}",
+        hand.warnings
+    );
+    assert!((hand.joints[0].axis.into_inner() - nalgebra::Vector3::x()).norm() < 1e-12);
 }

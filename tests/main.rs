@@ -23,6 +23,7 @@ mod sensor_model;
 mod sim_contacts;
 mod sim_input;
 mod squeeze;
+mod survey;
 mod tactile;
 mod true_slip;
 mod wrist;

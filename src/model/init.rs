@@ -178,19 +178,23 @@ pub fn propose(
         });
     }
 
-    // The proposal must load: a pad whose centre misses its surface is dropped with a note.
-    desc.pads = chains.iter().filter_map(|c| c.pad.clone()).collect();
-    if let Err(e) = HandModel::from_description(&desc) {
-        for c in chains.iter_mut() {
-            if let Some(p) = &c.pad
-                && e.to_string().contains(&format!("('{}')", p.name))
-            {
-                c.note = format!("the fitted pad did not load ({e}): no pad");
-                c.pad = None;
-            }
-        }
+    // The proposal must load: a pad the loader refuses is dropped with a note, one at a
+    // time (the loader names the first it refuses).
+    loop {
         desc.pads = chains.iter().filter_map(|c| c.pad.clone()).collect();
-        HandModel::from_description(&desc)?;
+        let Err(e) = HandModel::from_description(&desc) else {
+            break;
+        };
+        let msg = e.to_string();
+        let Some(c) = chains.iter_mut().find(|c| {
+            c.pad
+                .as_ref()
+                .is_some_and(|p| msg.contains(&format!("('{}')", p.name)))
+        }) else {
+            return Err(e);
+        };
+        c.note = format!("the fitted pad did not load ({msg}): no pad");
+        c.pad = None;
     }
 
     let efforts: Vec<(String, f64)> = model
@@ -461,26 +465,30 @@ fn fit_hull(
         {
             // Facing `d` itself where the fitted sphere meets the hull that way.
             let n = if g.surface_distance(&(centre + d * radius)) < 5e-4 {
-                *d
+                Some(*d)
+            } else if g.surface_distance(&(centre + n.normalize() * radius)) < 5e-4 {
+                Some(n.normalize())
             } else {
-                n.normalize()
+                None
             };
-            let p = Isometry3::from_parts(
-                Translation3::from(centre.coords),
-                frame_facing(&n, &Vector3::z()),
-            );
-            return Some((
-                p,
-                PadShape::SphereCap {
-                    radius,
-                    half_angle: PAD_HALF_ANGLE.min((0.010 / radius).asin()),
-                },
-                format!(
-                    "a {:.1} mm cap fitted to the hull of {file} ({:.2} mm RMS)",
-                    radius * 1e3,
-                    rms * 1e3
-                ),
-            ));
+            if let Some(n) = n {
+                let p = Isometry3::from_parts(
+                    Translation3::from(centre.coords),
+                    frame_facing(&n, &Vector3::z()),
+                );
+                return Some((
+                    p,
+                    PadShape::SphereCap {
+                        radius,
+                        half_angle: PAD_HALF_ANGLE.min((0.010 / radius).asin()),
+                    },
+                    format!(
+                        "a {:.1} mm cap fitted to the hull of {file} ({:.2} mm RMS)",
+                        radius * 1e3,
+                        rms * 1e3
+                    ),
+                ));
+            }
         }
     }
     // A flat patch as large as the hull is flat around the hit point, 4 to 20 mm a side.

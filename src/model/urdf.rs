@@ -16,6 +16,13 @@ use std::path::{Path, PathBuf};
 /// and recomputed from its geometry (with a warning) instead of refused, kg.
 const LIGHT_LINK: f64 = 0.01;
 
+/// The mass given to a moving link with neither an `<inertial>` nor collision geometry, kg
+/// (1 g), ...
+const MASS_FLOOR: f64 = 1e-3;
+
+/// ... and its inertia, kg m² (4e-8: a 1 g ball of 1 cm radius).
+const INERTIA_FLOOR: f64 = 4e-8;
+
 pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
     let path = desc.urdf.as_path();
     let text = crate::validate::read_text_capped(path).map_err(|source| ModelError::Io {
@@ -51,12 +58,30 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
     let mut link_inertial: HashMap<&str, Inertial> = HashMap::new();
     let mut computed_inertial = Vec::new();
     let mut degenerate_inertial = Vec::new();
+    let mut balanced_inertial: Vec<String> = Vec::new();
+    let mut zero_size: Vec<String> = Vec::new();
+    let mut reshaped_inertial: Vec<String> = Vec::new();
+    let mut clipped_inertial: Vec<String> = Vec::new();
+    let mut floored: Vec<String> = Vec::new();
+    let mut as_fixed: Vec<String> = Vec::new();
     for link in &robot.links {
         let el = format!("link '{}'", link.name);
         let mut shapes = Vec::new();
         for (ci, c) in link.collision.iter().enumerate() {
             let origin = rpy_isometry(c.origin.xyz.0, c.origin.rpy.0);
             let el = format!("{el} <collision> #{ci}");
+            // A primitive of size exactly 0 touches nothing: skipped, as ROS tools do.
+            let zero = match &c.geometry {
+                urdf_rs::Geometry::Box { size } => size.0.contains(&0.0),
+                urdf_rs::Geometry::Sphere { radius } => *radius == 0.0,
+                urdf_rs::Geometry::Cylinder { radius, length }
+                | urdf_rs::Geometry::Capsule { radius, length } => *radius == 0.0 || *length == 0.0,
+                urdf_rs::Geometry::Mesh { .. } => false,
+            };
+            if zero {
+                zero_size.push(el.clone());
+                continue;
+            }
             match (&c.geometry, desc.decompose_meshes) {
                 (urdf_rs::Geometry::Mesh { filename, scale }, true) => {
                     for g in decomposed(filename, scale.as_ref(), path, &desc.packages, &el)? {
@@ -97,7 +122,34 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
         if degenerate {
             degenerate_inertial.push(link.name.clone());
         }
-        let inertial = if missing || degenerate {
+        // A heavier link with a non-PSD inertia keeps its mass and centre of mass; its
+        // inertia is its collision geometry's, scaled to that mass (with a warning).
+        let reshaped =
+            !missing && !degenerate && not_psd && m.is_finite() && m > 0.0 && !shapes.is_empty();
+        // Without geometry, its negative moments are clipped to 0 (then balanced below).
+        let clipped =
+            !missing && !degenerate && not_psd && m.is_finite() && m > 0.0 && shapes.is_empty();
+        let tensor = if clipped {
+            let se = tensor.symmetric_eigen();
+            clipped_inertial.push(link.name.clone());
+            se.eigenvectors
+                * Matrix3::from_diagonal(&se.eigenvalues.map(|e| e.max(0.0)))
+                * se.eigenvectors.transpose()
+        } else {
+            tensor
+        };
+        let not_psd = not_psd && !clipped;
+        let inertial = if reshaped {
+            let geo = shapes.iter().fold(Inertial::zero(), |acc, (o, g)| {
+                acc.combined(&inertia::of_geometry(g, desc.density).transformed(o))
+            });
+            reshaped_inertial.push(link.name.clone());
+            Inertial {
+                mass: m,
+                com: Vector3::from(i.origin.xyz.0),
+                inertia: geo.inertia * (m / geo.mass.max(1e-300)),
+            }
+        } else if missing || degenerate {
             if missing && !shapes.is_empty() {
                 computed_inertial.push(link.name.clone());
             }
@@ -112,7 +164,6 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
                     format!("expected a mass > 0 kg, got {m}"),
                 ));
             }
-            let eig = tensor.symmetric_eigenvalues();
             if not_psd {
                 return Err(ModelError::invalid(
                     path,
@@ -131,17 +182,29 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
                 ));
             }
             // A rigid body's principal moments obey the triangle inequality (each at most
-            // the sum of the other two); 1% of slack for rounded CAD exports.
-            let mut p = [eig[0], eig[1], eig[2]];
-            p.sort_by(f64::total_cmp);
+            // the sum of the other two). CAD exports often break it (ROS tools load such
+            // files; MuJoCo balances them on request): beyond 1% of slack the two smaller
+            // moments are scaled up to sum to the largest, about the same axes, with a
+            // warning.
+            let mut tensor = tensor;
+            let se = tensor.symmetric_eigen();
+            let mut order = [0usize, 1, 2];
+            order.sort_by(|a, b| se.eigenvalues[*a].total_cmp(&se.eigenvalues[*b]));
+            let p = order.map(|k| se.eigenvalues[k].max(0.0));
             if p[0] + p[1] < p[2] * 0.99 {
-                return Err(ModelError::invalid(
-                    path,
-                    format!("{el} <inertial> <inertia>"),
-                    format!(
-                        "principal moments {:.3e}, {:.3e}, {:.3e} kg m^2 violate the triangle inequality (the largest exceeds the sum of the others): no rigid body has this inertia",
-                        p[0], p[1], p[2]
-                    ),
+                let mut e = se.eigenvalues;
+                if p[0] + p[1] > 0.0 {
+                    let k = p[2] / (p[0] + p[1]);
+                    e[order[0]] = p[0] * k;
+                    e[order[1]] = p[1] * k;
+                } else {
+                    e[order[0]] = p[2] / 2.0;
+                    e[order[1]] = p[2] / 2.0;
+                }
+                tensor = se.eigenvectors * Matrix3::from_diagonal(&e) * se.eigenvectors.transpose();
+                balanced_inertial.push(format!(
+                    "{} ({:.3e}, {:.3e}, {:.3e} kg m^2)",
+                    link.name, p[0], p[1], p[2]
                 ));
             }
             let frame = rpy_isometry(i.origin.xyz.0, i.origin.rpy.0);
@@ -162,6 +225,14 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
             degenerate_inertial.len(),
             desc.density,
             degenerate_inertial.join(", ")
+        ));
+    }
+    if !balanced_inertial.is_empty() {
+        warnings.push(format!(
+            "{}: {} link(s) have principal moments that violate the triangle inequality (the largest exceeds the sum of the others: no rigid body has them); the two smaller moments were scaled up to sum to the largest: {}",
+            path.display(),
+            balanced_inertial.len(),
+            balanced_inertial.join(", ")
         ));
     }
     if !computed_inertial.is_empty() {
@@ -240,6 +311,13 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
                     JointKind::Revolute
                 }
                 urdf_rs::JointType::Prismatic => JointKind::Prismatic,
+                // A floating or planar joint (a robot's base on the world): the scenario
+                // places the palm, so it is held fixed, with a warning.
+                urdf_rs::JointType::Floating | urdf_rs::JointType::Planar => {
+                    as_fixed.push(uj.name.clone());
+                    stack.push((child, Some(body), origin, None));
+                    continue;
+                }
                 ref other => {
                     return Err(ModelError::invalid(
                         path,
@@ -358,15 +436,56 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
             list(&no_limits)
         ));
     }
-    for (i, b) in bodies.iter().enumerate().skip(1) {
-        if b.inertial.mass.is_nan() || b.inertial.mass <= 0.0 {
+    for (i, b) in bodies.iter_mut().enumerate().skip(1) {
+        if b.inertial.mass.is_nan() {
             return Err(ModelError::invalid(
                 path,
                 format!("link '{}'", b.name),
                 "a moving link needs mass: give it an <inertial> or collision geometry",
             ));
         }
+        // A moving link with neither mass nor geometry (a frame on a joint): a floor mass.
+        if b.inertial.mass <= 0.0 {
+            b.inertial = Inertial {
+                mass: MASS_FLOOR,
+                com: Vector3::zeros(),
+                inertia: Matrix3::identity() * INERTIA_FLOOR,
+            };
+            floored.push(b.name.clone());
+        }
         debug_assert_eq!(joints[i - 1].parent_body, b.parent.unwrap());
+    }
+
+    for (list, what) in [
+        (
+            &zero_size,
+            "collision primitive(s) of size 0 skipped (they touch nothing)",
+        ),
+        (
+            &clipped_inertial,
+            "link(s) without collision geometry with an inertia that is not positive semi-definite: their negative principal moments clipped to 0",
+        ),
+        (
+            &reshaped_inertial,
+            "link(s) of 10 g or more with an inertia that is not positive semi-definite keep their mass; their inertia is their collision geometry's, scaled to it",
+        ),
+        (
+            &floored,
+            "moving link(s) without mass or collision geometry given a floor of 1 g and 4e-8 kg m^2",
+        ),
+        (
+            &as_fixed,
+            "floating or planar joint(s) held fixed (the scenario places the palm)",
+        ),
+    ] {
+        if !list.is_empty() {
+            warnings.push(format!(
+                "{}: {} {what}: {}",
+                path.display(),
+                list.len(),
+                list.join(", ")
+            ));
+        }
     }
 
     let hand_path = desc.source.as_path();
@@ -751,6 +870,20 @@ fn decomposed(
 /// folder of the URDF called NAME, the URDF's folder and its parent; `file://` paths are
 /// taken as they are, relative paths against the URDF's folder. The error lists every
 /// place looked.
+/// The `<name>` in `dir/package.xml`, if there is one (read up to 64 KiB).
+fn package_xml_name(dir: &Path) -> Option<String> {
+    use std::io::Read;
+    let mut text = String::new();
+    std::fs::File::open(dir.join("package.xml"))
+        .ok()?
+        .take(65536)
+        .read_to_string(&mut text)
+        .ok()?;
+    let start = text.find("<name>")? + "<name>".len();
+    let end = start + text[start..].find("</name>")?;
+    Some(text[start..end].trim().to_string())
+}
+
 pub(crate) fn resolve_mesh_path(
     filename: &str,
     urdf: &Path,
@@ -773,7 +906,11 @@ pub(crate) fn resolve_mesh_path(
             }
         }
         for anc in dir.ancestors() {
-            if anc.file_name().and_then(|n| n.to_str()) == Some(pkg) {
+            // A ROS package is the folder named after it, or (as rospack finds it) the
+            // folder whose package.xml names it.
+            if anc.file_name().and_then(|n| n.to_str()) == Some(pkg)
+                || package_xml_name(anc).as_deref() == Some(pkg)
+            {
                 c.push(anc.join(rel));
             }
         }
@@ -809,6 +946,14 @@ pub(crate) fn resolve_mesh_path(
 /// line: a `<texture/>` without a filename (visual only) is blanked, and a namespace prefix
 /// used without its `xmlns:` declaration (an unexpanded xacro file's `xacro:` tags) is
 /// declared on `<robot>`. Each is a warning.
+/// `s` with every byte but newlines made a space: the same length in bytes (so offsets
+/// after it hold, whatever characters it had) and the same line numbers.
+fn blanked_bytes(s: &str) -> String {
+    s.bytes()
+        .map(|b| if b == b'\n' { '\n' } else { ' ' })
+        .collect()
+}
+
 fn tolerate(text: &str, path: &Path, warnings: &mut Vec<String>) -> String {
     let mut out = text.to_string();
     // Textures without a filename.
@@ -821,10 +966,7 @@ fn tolerate(text: &str, path: &Path, warnings: &mut Vec<String>) -> String {
         };
         let tag = &out[start..end];
         if tag.ends_with("/>") && !tag.contains("filename") {
-            let blank: String = tag
-                .chars()
-                .map(|c| if c == '\n' { '\n' } else { ' ' })
-                .collect();
+            let blank = blanked_bytes(tag);
             out.replace_range(start..end, &blank);
             blanked += 1;
         }
@@ -833,6 +975,62 @@ fn tolerate(text: &str, path: &Path, warnings: &mut Vec<String>) -> String {
     if blanked > 0 {
         warnings.push(format!(
             "{}: {blanked} <texture/> element(s) without a filename ignored (visual only)",
+            path.display()
+        ));
+    }
+    // <material> inside a <visual>, more than one or without a name: visual only, and the
+    // parser wants at most one, named. Blanked (same length, so line numbers hold).
+    let mut materials = 0;
+    let mut from = 0;
+    while let Some(off) = out[from..].find("<visual") {
+        let start = from + off;
+        let Some(end) = out[start..].find("</visual>").map(|e| start + e) else {
+            break;
+        };
+        let mut at = start;
+        while let Some(m) = out[at..end].find("<material") {
+            let m = at + m;
+            let Some(close) = out[m..end].find('>').map(|e| m + e + 1) else {
+                break;
+            };
+            let stop = if out[m..close].ends_with("/>") {
+                close
+            } else {
+                match out[close..end].find("</material>") {
+                    Some(e) => close + e + "</material>".len(),
+                    None => break,
+                }
+            };
+            let blank = blanked_bytes(&out[m..stop]);
+            out.replace_range(m..stop, &blank);
+            materials += 1;
+            at = stop;
+        }
+        from = end + "</visual>".len();
+    }
+    if materials > 0 {
+        warnings.push(format!(
+            "{}: {materials} <material> element(s) of <visual> geometry ignored (visual only)",
+            path.display()
+        ));
+    }
+    // <axis> without xyz: (1, 0, 0), as ROS's urdfdom takes it.
+    let mut axes = 0;
+    let mut from = 0;
+    while let Some(off) = out[from..].find("<axis") {
+        let start = from + off;
+        let Some(end) = out[start..].find('>').map(|e| start + e + 1) else {
+            break;
+        };
+        if !out[start..end].contains("xyz") {
+            out.insert_str(start + "<axis".len(), r#" xyz="1 0 0""#);
+            axes += 1;
+        }
+        from = start + "<axis".len();
+    }
+    if axes > 0 {
+        warnings.push(format!(
+            "{}: {axes} <axis> element(s) without xyz taken as x (1 0 0), as ROS does",
             path.display()
         ));
     }

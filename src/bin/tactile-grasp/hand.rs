@@ -34,6 +34,17 @@ pub enum HandCommand {
     ///     --object '{ type = "sphere", radius = 0.03 }' --write pinch_found
     #[command(verbatim_doc_comment)]
     Grasp(GraspArgs),
+    /// Survey every URDF under a folder: propose a hand.toml for each (as `hand init`),
+    /// keep one pad, load it and hold it at its open pose for --seconds of simulation.
+    /// Each file ran, diverged (detected), went silently non-finite, is broken as shipped
+    /// (a mesh it names is missing, or it is unexpanded xacro), was refused, or panicked.
+    /// Prints a line per file and the counts; --out writes them as CSV. Exit 0 when nothing
+    /// panicked or diverged silently, 1 otherwise.
+    ///
+    /// Example:
+    ///   tactile-grasp hand survey ~/robot-descriptions --out survey.csv
+    #[command(verbatim_doc_comment)]
+    Survey(SurveyArgs),
     /// Load a hand.toml (and its URDF and meshes) and report every pad: its link, its
     /// distance to the link's collision surface, its centre and normal in the open pose, and
     /// the box its centre reaches over the joint ranges; then the loader's warnings (links
@@ -132,6 +143,28 @@ fn show(s: &str) -> Result<usize, crate::flags::BadValue> {
     crate::flags::count(s, 1, 1000)
 }
 
+/// The flags of `hand survey`.
+#[derive(clap::Args)]
+pub struct SurveyArgs {
+    /// The folder searched for .urdf files (recursively).
+    dir: PathBuf,
+    /// Simulated seconds at the open pose.
+    #[arg(long, default_value_t = 0.2, value_parser = seconds)]
+    seconds: f64,
+    /// Write a CSV of the outcomes.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+fn seconds(s: &str) -> Result<f64, crate::flags::BadValue> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v > 0.0 && v <= 10.0 => Ok(v),
+        _ => Err(crate::flags::BadValue::new(format!(
+            "expected seconds in (0, 10], got '{s}'"
+        ))),
+    }
+}
+
 /// The flags of `hand check`.
 #[derive(clap::Args)]
 pub struct CheckArgs {
@@ -158,6 +191,7 @@ pub fn run(a: Args) -> Result<bool, CliError> {
         HandCommand::Check(c) => check(c),
         HandCommand::Init(i) => init(i),
         HandCommand::Grasp(g) => grasp(g),
+        HandCommand::Survey(s) => survey(s),
     }
 }
 
@@ -463,5 +497,88 @@ fn toml_key(k: &str) -> String {
         k.to_string()
     } else {
         format!("{k:?}")
+    }
+}
+
+fn survey(a: SurveyArgs) -> Result<bool, CliError> {
+    use tactile_grasp::survey::{SurveyOutcome, survey, urdfs};
+    if !a.dir.is_dir() {
+        return Err(CliError::Output {
+            path: a.dir.clone(),
+            message: "not a folder".into(),
+        });
+    }
+    let files = urdfs(&a.dir);
+    let mut counts: std::collections::BTreeMap<&'static str, usize> = Default::default();
+    let mut csv = String::from("file,outcome,joints,pads,detail\n");
+    for f in &files {
+        let rel = f.strip_prefix(&a.dir).unwrap_or(f).display().to_string();
+        let o = survey(f, a.seconds);
+        *counts.entry(o.name()).or_default() += 1;
+        let (joints, pads, detail) = match &o {
+            SurveyOutcome::Ran { joints, pads } => {
+                (joints.to_string(), pads.to_string(), String::new())
+            }
+            SurveyOutcome::Diverged { joints } => {
+                (joints.to_string(), String::new(), String::new())
+            }
+            SurveyOutcome::SilentDivergence { detail } => {
+                (String::new(), String::new(), detail.clone())
+            }
+            SurveyOutcome::Broken { error } | SurveyOutcome::Refused { error } => {
+                (String::new(), String::new(), error.clone())
+            }
+            SurveyOutcome::Panicked { message } => (String::new(), String::new(), message.clone()),
+        };
+        println!(
+            "{:<9} {rel}{}",
+            o.name(),
+            if detail.is_empty() {
+                String::new()
+            } else {
+                format!(": {detail}")
+            }
+        );
+        csv += &format!(
+            "{},{},{joints},{pads},{}\n",
+            csv_field(&rel),
+            o.name(),
+            csv_field(&detail)
+        );
+    }
+    let n = |k: &str| counts.get(k).copied().unwrap_or(0);
+    let not_broken = files.len() - n("broken");
+    let ran = n("ran");
+    println!(
+        "{} URDFs: {} ran, {} diverged (detected), {} silent divergences, {} panics, {} refused, {} broken as shipped; {} of {} not broken ran ({:.1}%)",
+        files.len(),
+        ran,
+        n("diverged"),
+        n("silent"),
+        n("panicked"),
+        n("refused"),
+        n("broken"),
+        ran,
+        not_broken,
+        if not_broken > 0 {
+            100.0 * ran as f64 / not_broken as f64
+        } else {
+            0.0
+        }
+    );
+    if let Some(out) = &a.out {
+        std::fs::write(out, csv).map_err(|e| CliError::Output {
+            path: out.clone(),
+            message: format!("cannot write: {e}"),
+        })?;
+    }
+    Ok(n("panicked") == 0 && n("silent") == 0)
+}
+
+fn csv_field(s: &str) -> String {
+    if s.contains(',') || s.contains('"') {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
     }
 }

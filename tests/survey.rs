@@ -1,0 +1,47 @@
+//! `tactile-grasp hand survey DIR`: every URDF under a folder proposed, loaded and held.
+
+use crate::common::{tg, tmp_dir};
+
+#[test]
+fn the_survey_of_the_shipped_hands_runs_all_and_flags_the_diverging_fixture() {
+    let (code, out, err) = tg(&["hand", "survey", "assets"]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(out.contains("3 URDFs: 3 ran, 0 diverged"), "{out}");
+    // The diverging fixture (near-massless links under stiff servos) is a detected
+    // divergence, not a silent one; a broken file (a missing mesh) is counted as broken.
+    let dir = tmp_dir("survey");
+    let fx = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/diverging_hand");
+    for e in std::fs::read_dir(&fx).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), dir.join(e.file_name())).unwrap();
+    }
+    std::fs::write(
+        dir.join("missing_mesh.urdf"),
+        r#"<robot name="m"><link name="a"><collision><geometry><mesh filename="nowhere.stl"/></geometry></collision></link></robot>"#,
+    )
+    .unwrap();
+    let csv = dir.join("out.csv");
+    let (code, out, err) = tg(&[
+        "hand",
+        "survey",
+        dir.to_str().unwrap(),
+        "--out",
+        csv.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(
+        out.contains("1 diverged (detected), 0 silent divergences, 0 panics"),
+        "{out}"
+    );
+    assert!(out.contains("1 broken as shipped"), "{out}");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(
+        text.starts_with("file,outcome,joints,pads,detail\n"),
+        "{text}"
+    );
+    assert!(text.contains("missing_mesh.urdf,broken,"), "{text}");
+    // Not a folder.
+    let (code, _, err) = tg(&["hand", "survey", "no/such/dir"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("no/such/dir: not a folder"), "{err}");
+}
