@@ -460,10 +460,9 @@ mod tests {
         }
     }
 
-    #[test]
-    fn two_antipodal_point_contacts_are_not_force_closure_in_six_dimensions() {
-        // Torsion about the line through the contacts cannot be resisted: rank 5, ε = 0.
-        let c = [
+    /// Two contacts 6 cm apart along x, pushing toward each other.
+    fn antipodal() -> [Contact; 2] {
+        [
             Contact {
                 point: Point3::new(0.03, 0.0, 0.0),
                 normal: -Vector3::x(),
@@ -472,7 +471,13 @@ mod tests {
                 point: Point3::new(-0.03, 0.0, 0.0),
                 normal: Vector3::x(),
             },
-        ];
+        ]
+    }
+
+    #[test]
+    fn two_antipodal_point_contacts_are_not_force_closure_in_six_dimensions() {
+        // Torsion about the line through the contacts cannot be resisted: rank 5, ε = 0.
+        let c = antipodal();
         let q = grasp_quality(&c, 0.8, 8, None);
         assert_eq!(q.rank, 5);
         assert_eq!((q.epsilon, q.volume, q.force_closure), (0.0, 0.0, false));
@@ -483,16 +488,7 @@ mod tests {
         // Forces only: edges (±1, μ cos θ, μ sin θ): a prism over the k-gon of circumradius
         // μ between x = ±1, so ε = min(1, μ cos(π/k)).
         for (mu, k) in [(0.5, 8), (0.8, 4), (1.5, 6)] {
-            let c = [
-                Contact {
-                    point: Point3::new(0.03, 0.0, 0.0),
-                    normal: -Vector3::x(),
-                },
-                Contact {
-                    point: Point3::new(-0.03, 0.0, 0.0),
-                    normal: Vector3::x(),
-                },
-            ];
+            let c = antipodal();
             let f: Vec<Vec<f64>> = wrenches(&c, mu, k, 1.0)
                 .into_iter()
                 .map(|w| w[..3].to_vec())

@@ -158,7 +158,7 @@ pub fn propose(
         let in_link = offset.inverse() * shape.origin * pad_in_shape;
         let (r, p, y) = in_link.rotation.euler_angles();
         let pad = PadDescription {
-            name: pad_name(&link),
+            name: link.clone(),
             link: link.clone(),
             shape: pad_shape,
             origin: Origin {
@@ -604,12 +604,8 @@ fn rounded(v: [f64; 3], step: f64) -> [f64; 3] {
     })
 }
 
-fn pad_name(link: &str) -> String {
-    link.to_string()
-}
-
 /// A TOML key: bare when it can be, quoted otherwise.
-fn key(k: &str) -> String {
+pub fn toml_key(k: &str) -> String {
     if !k.is_empty()
         && k.chars()
             .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
@@ -669,7 +665,7 @@ impl HandProposal {
         if !self.packages.is_empty() {
             o += "\n[packages]              # ROS packages for package:// mesh paths\n";
             for (k, v) in &self.packages {
-                o += &format!("{} = {:?}\n", key(k), rel(v));
+                o += &format!("{} = {:?}\n", toml_key(k), rel(v));
             }
         }
         let jd = super::JointDefaults::default();
@@ -697,7 +693,7 @@ impl HandProposal {
                 .unwrap_or(f64::NAN);
             o += &format!(
                 "[actuator.joints.{}]   # effort {} in the URDF\n",
-                key(j),
+                toml_key(j),
                 num(effort)
             );
             if let Some(k) = ov.stiffness {
@@ -746,7 +742,7 @@ impl HandProposal {
         for (j, v) in &self.open {
             o += &format!(
                 "{} = {}   # 0 is outside its limits: the nearest limit\n",
-                key(j),
+                toml_key(j),
                 num(*v)
             );
         }

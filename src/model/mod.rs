@@ -183,6 +183,21 @@ impl HandModel {
         self.joints.iter().position(|j| j.name == name)
     }
 
+    /// The index of a pad by name, or what was expected: `no pad 'x' on this hand
+    /// (expected one of: a, b)`.
+    pub fn pad_index(&self, name: &str) -> Result<usize, String> {
+        self.pads
+            .iter()
+            .position(|p| p.name == name)
+            .ok_or_else(|| {
+                let names: Vec<&str> = self.pads.iter().map(|p| p.name.as_str()).collect();
+                format!(
+                    "no pad '{name}' on this hand (expected one of: {})",
+                    names.join(", ")
+                )
+            })
+    }
+
     /// A named pose (`"open"` always exists).
     pub fn pose(&self, name: &str) -> Option<&DVector<f64>> {
         self.poses.get(name)

@@ -313,15 +313,18 @@ impl Scenario {
                 ),
             );
         }
-        // A search that finds nothing is a located error here, not a failed trial.
-        if let Err(e) = self.searched_grasp(hand) {
+        let located = |e: FieldError| {
             let (line, col) = locate(text, &e.keys());
-            return Err(ScenarioError::Field {
+            Err(ScenarioError::Field {
                 path: path.to_path_buf(),
                 line,
                 col,
                 source: e,
-            });
+            })
+        };
+        // A search that finds nothing is a located error here, not a failed trial.
+        if let Err(e) = self.searched_grasp(hand) {
+            return located(e);
         }
         if let Some(super::SqueezeForceSpec::PerPad(m)) = &self.grasp.squeeze_force {
             for n in m.keys() {
@@ -339,13 +342,7 @@ impl Scenario {
         }
         // Pad names are resolved here, once, by the compiler the runner uses.
         if let Err(e) = Timeline::new(&self.perturbations, hand) {
-            let (line, col) = locate(text, &e.keys());
-            return Err(ScenarioError::Field {
-                path: path.to_path_buf(),
-                line,
-                col,
-                source: e,
-            });
+            return located(e);
         }
         if let Some(j) = &self.grasp.joints {
             for (k, v) in j {

@@ -107,16 +107,8 @@ impl Scenario {
             .pads
             .iter()
             .map(|n| {
-                hand.pads.iter().position(|p| &p.name == n).ok_or_else(|| {
-                    let names: Vec<&str> = hand.pads.iter().map(|p| p.name.as_str()).collect();
-                    FieldError::at(
-                        &["grasp", "search", "pads"],
-                        format!(
-                            "no pad '{n}' on this hand (expected one of: {})",
-                            names.join(", ")
-                        ),
-                    )
-                })
+                hand.pad_index(n)
+                    .map_err(|m| FieldError::at(&["grasp", "search", "pads"], m))
             })
             .collect::<Result<Vec<_>, _>>()?;
         let mut distinct = pads.clone();

@@ -301,18 +301,7 @@ fn grasp(a: GraspArgs) -> Result<bool, CliError> {
     let pads = a
         .pads
         .iter()
-        .map(|n| {
-            hand.pads.iter().position(|p| &p.name == n).ok_or_else(|| {
-                let names: Vec<&str> = hand.pads.iter().map(|p| p.name.as_str()).collect();
-                CliError::flag(
-                    "--pads",
-                    format!(
-                        "no pad '{n}' on this hand (expected one of: {})",
-                        names.join(", ")
-                    ),
-                )
-            })
-        })
+        .map(|n| hand.pad_index(n).map_err(|m| CliError::flag("--pads", m)))
         .collect::<Result<Vec<_>, _>>()?;
     if let Some(name) = &a.write
         && hand.poses.contains_key(name)
@@ -449,7 +438,7 @@ fn grasp(a: GraspArgs) -> Result<bool, CliError> {
             t.y,
             t.z,
             best.quality.epsilon,
-            toml_key(&n),
+            tactile_grasp::model::init::toml_key(&n),
             joints
         );
         let new = format!(
@@ -486,17 +475,6 @@ fn resting_height(shape: &tactile_grasp::sim::ObjectShape) -> f64 {
         } => radius + half_height,
         ObjectShape::ConvexMesh { points } => -points.iter().map(|p| p.z).fold(0.0, f64::min),
         ObjectShape::TriMesh { vertices, .. } => -vertices.iter().map(|p| p.z).fold(0.0, f64::min),
-    }
-}
-
-fn toml_key(k: &str) -> String {
-    if !k.is_empty()
-        && k.chars()
-            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
-    {
-        k.to_string()
-    } else {
-        format!("{k:?}")
     }
 }
 
