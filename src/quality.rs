@@ -111,16 +111,114 @@ pub struct Hull {
     pub facets: Vec<Vec<usize>>,
 }
 
+/// The largest dimension [`hull`] takes (8).
+pub const MAX_DIM: usize = 8;
+
+type Pt = [f64; MAX_DIM];
+
 struct Facet {
-    verts: Vec<usize>,
-    normal: Vec<f64>,
+    verts: [u32; MAX_DIM],
+    normal: Pt,
     offset: f64,
 }
 
-/// The convex hull of `points` in `d` dimensions: an incremental (beneath–beyond) hull
-/// over the points joggled by [`JOGGLE`] (1e-6) of their extent (a fixed pattern, so the result is
-/// deterministic), which puts them in general position: every facet is a simplex.
+fn dotn(a: &Pt, b: &Pt, d: usize) -> f64 {
+    (0..d).map(|k| a[k] * b[k]).sum()
+}
+
+/// The unit normal and offset (`n·x = offset`) of the hyperplane through `d` points, by
+/// Gram–Schmidt on their differences and the coordinate axis farthest from their span;
+/// `None` when they are affinely dependent. Allocation-free.
+fn plane(pts: &[Pt], verts: &[u32], d: usize) -> Option<(Pt, f64)> {
+    let o = &pts[verts[0] as usize];
+    let mut basis = [[0.0; MAX_DIM]; MAX_DIM];
+    let mut scale: f64 = 0.0;
+    for (r, &v) in verts[1..d].iter().enumerate() {
+        let mut w = [0.0; MAX_DIM];
+        for k in 0..d {
+            w[k] = pts[v as usize][k] - o[k];
+        }
+        scale = scale.max(dotn(&w, &w, d).sqrt());
+        for _ in 0..2 {
+            for b in basis.iter().take(r) {
+                let c = dotn(&w, b, d);
+                for k in 0..d {
+                    w[k] -= c * b[k];
+                }
+            }
+        }
+        let n = dotn(&w, &w, d).sqrt();
+        if n.is_nan() || n <= 1e-12 * scale.max(1e-300) {
+            return None;
+        }
+        for k in 0..d {
+            basis[r][k] = w[k] / n;
+        }
+    }
+    let mut best = ([0.0; MAX_DIM], 0.0);
+    for axis in 0..d {
+        let mut w = [0.0; MAX_DIM];
+        w[axis] = 1.0;
+        for _ in 0..2 {
+            for b in basis.iter().take(d - 1) {
+                let c = dotn(&w, b, d);
+                for k in 0..d {
+                    w[k] -= c * b[k];
+                }
+            }
+        }
+        let n = dotn(&w, &w, d).sqrt();
+        if n > best.1 {
+            best = (w, n);
+        }
+    }
+    let (mut n, len) = best;
+    if len.is_nan() || len <= 1e-9 {
+        return None;
+    }
+    for v in n.iter_mut().take(d) {
+        *v /= len;
+    }
+    Some((n, dotn(&n, o, d)))
+}
+
+/// |det| of the d×d matrix of rows `v_r − c`, by Gaussian elimination with partial pivoting.
+fn abs_det(pts: &[Pt], verts: &[u32], c: &Pt, d: usize) -> f64 {
+    let mut m = [[0.0; MAX_DIM]; MAX_DIM];
+    for r in 0..d {
+        for k in 0..d {
+            m[r][k] = pts[verts[r] as usize][k] - c[k];
+        }
+    }
+    let mut det = 1.0;
+    for col in 0..d {
+        let piv = (col..d)
+            .max_by(|&a, &b| m[a][col].abs().total_cmp(&m[b][col].abs()))
+            .expect("rows");
+        if m[piv][col] == 0.0 {
+            return 0.0;
+        }
+        m.swap(piv, col);
+        det *= m[col][col];
+        for r in col + 1..d {
+            let f = m[r][col] / m[col][col];
+            for k in col..d {
+                m[r][k] -= f * m[col][k];
+            }
+        }
+    }
+    det.abs()
+}
+
+/// The convex hull of `points` in `d` ≤ [`MAX_DIM`] dimensions: an incremental
+/// (beneath–beyond) hull over the points joggled by [`JOGGLE`] (1e-6) of their extent (a
+/// fixed pattern, so the result is deterministic), which puts them in general position:
+/// every facet is a simplex. Fixed-size arithmetic, no allocation per facet.
+///
+/// # Panics
+/// If `d` exceeds [`MAX_DIM`] or a point has fewer than `d` coordinates.
 pub fn hull(points: &[Vec<f64>], d: usize) -> Hull {
+    assert!(d <= MAX_DIM, "hull: at most {MAX_DIM} dimensions");
     let degenerate = |rank| Hull {
         rank,
         epsilon: 0.0,
@@ -141,51 +239,53 @@ pub fn hull(points: &[Vec<f64>], d: usize) -> Hull {
     }
     // Joggle: a deterministic pattern (a fixed LCG).
     let mut state: u64 = 0x9E37_79B9_7F4A_7C15;
-    let pts: Vec<Vec<f64>> = points
+    let pts: Vec<Pt> = points
         .iter()
         .map(|p| {
-            p.iter()
-                .map(|v| {
-                    state = state
-                        .wrapping_mul(6364136223846793005)
-                        .wrapping_add(1442695040888963407);
-                    let u = (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
-                    v + u * JOGGLE * scale
-                })
-                .collect()
+            let mut q = [0.0; MAX_DIM];
+            for k in 0..d {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                let u = (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
+                q[k] = p[k] + u * JOGGLE * scale;
+            }
+            q
         })
         .collect();
+    let slices: Vec<Vec<f64>> = pts.iter().map(|p| p[..d].to_vec()).collect();
     // Initial simplex: greedily the points farthest from the affine hull of those chosen.
-    let mut chosen = vec![0usize];
     let far = (0..pts.len())
-        .max_by(|&a, &b| dist2(&pts[a], &pts[0]).total_cmp(&dist2(&pts[b], &pts[0])))
+        .max_by(|&a, &b| dist2(&slices[a], &slices[0]).total_cmp(&dist2(&slices[b], &slices[0])))
         .unwrap_or(0);
-    chosen[0] = far;
+    let mut chosen = vec![far];
     while chosen.len() < d + 1 {
-        let basis = orthonormal_basis(&pts, &chosen);
+        let basis = orthonormal_basis(&slices, &chosen);
         let best = (0..pts.len())
             .filter(|i| !chosen.contains(i))
             .max_by(|&a, &b| {
-                residual(&pts[a], &pts[chosen[0]], &basis).total_cmp(&residual(
-                    &pts[b],
-                    &pts[chosen[0]],
+                residual(&slices[a], &slices[chosen[0]], &basis).total_cmp(&residual(
+                    &slices[b],
+                    &slices[chosen[0]],
                     &basis,
                 ))
             })
             .expect("more than d points");
         chosen.push(best);
     }
-    let interior: Vec<f64> = (0..d)
-        .map(|k| chosen.iter().map(|&i| pts[i][k]).sum::<f64>() / (d + 1) as f64)
-        .collect();
+    let mut interior = [0.0; MAX_DIM];
+    for k in 0..d {
+        interior[k] = chosen.iter().map(|&i| pts[i][k]).sum::<f64>() / (d + 1) as f64;
+    }
     let tol = 1e-12 * scale;
-    let make = |verts: Vec<usize>| -> Option<Facet> {
-        let (normal, offset) = hyperplane(&pts, &verts, d)?;
-        let side: f64 = dot(&normal, &interior) - offset;
-        if side > 0.0 {
+    let make = |verts: [u32; MAX_DIM]| -> Option<Facet> {
+        let (normal, offset) = plane(&pts, &verts[..d], d)?;
+        if dotn(&normal, &interior, d) - offset > 0.0 {
+            let mut flipped = normal;
+            flipped.iter_mut().for_each(|v| *v = -*v);
             Some(Facet {
                 verts,
-                normal: normal.iter().map(|v| -v).collect(),
+                normal: flipped,
                 offset: -offset,
             })
         } else {
@@ -198,61 +298,68 @@ pub fn hull(points: &[Vec<f64>], d: usize) -> Hull {
     };
     let mut facets: Vec<Facet> = (0..=d)
         .filter_map(|skip| {
-            make(
-                chosen
-                    .iter()
-                    .enumerate()
-                    .filter(|(k, _)| *k != skip)
-                    .map(|(_, &i)| i)
-                    .collect(),
-            )
+            let mut v = [u32::MAX; MAX_DIM];
+            for (k, &i) in chosen.iter().enumerate().filter(|(k, _)| *k != skip) {
+                v[if k < skip { k } else { k - 1 }] = i as u32;
+            }
+            make(v)
         })
         .collect();
+    let mut ridges: Vec<[u32; MAX_DIM]> = Vec::new();
+    let mut visible = Vec::new();
     for (i, p) in pts.iter().enumerate() {
         if chosen.contains(&i) {
             continue;
         }
-        let visible: Vec<usize> = (0..facets.len())
-            .filter(|&f| dot(&facets[f].normal, p) - facets[f].offset > tol)
-            .collect();
+        visible.clear();
+        visible.extend(
+            (0..facets.len()).filter(|&f| dotn(&facets[f].normal, p, d) - facets[f].offset > tol),
+        );
         if visible.is_empty() {
             continue;
         }
-        // Horizon ridges: the (d−1)-subsets of visible facets that belong to exactly one.
-        let mut ridges: std::collections::BTreeMap<Vec<usize>, usize> = Default::default();
+        // Horizon ridges: the (d−1)-subsets of visible facets that belong to exactly one
+        // (sorted, so the order of the new facets is fixed).
+        ridges.clear();
         for &f in &visible {
             for skip in 0..d {
-                let mut r: Vec<usize> = facets[f]
-                    .verts
-                    .iter()
-                    .enumerate()
-                    .filter(|(k, _)| *k != skip)
-                    .map(|(_, &v)| v)
-                    .collect();
-                r.sort_unstable();
-                *ridges.entry(r).or_default() += 1;
+                let mut r = [u32::MAX; MAX_DIM];
+                let mut n = 0;
+                for (k, &v) in facets[f].verts[..d].iter().enumerate() {
+                    if k != skip {
+                        r[n] = v;
+                        n += 1;
+                    }
+                }
+                r[..d - 1].sort_unstable();
+                ridges.push(r);
             }
         }
+        ridges.sort_unstable();
         let mut keep = vec![true; facets.len()];
         for &f in &visible {
             keep[f] = false;
         }
-        let mut next: Vec<Facet> = facets
-            .into_iter()
-            .zip(keep)
-            .filter(|(_, k)| *k)
-            .map(|(f, _)| f)
-            .collect();
-        for (r, count) in ridges {
-            if count == 1 {
-                let mut verts = r;
-                verts.push(i);
+        let mut k = 0;
+        facets.retain(|_| {
+            k += 1;
+            keep[k - 1]
+        });
+        let mut j = 0;
+        while j < ridges.len() {
+            let mut e = j + 1;
+            while e < ridges.len() && ridges[e] == ridges[j] {
+                e += 1;
+            }
+            if e - j == 1 {
+                let mut verts = ridges[j];
+                verts[d - 1] = i as u32;
                 if let Some(f) = make(verts) {
-                    next.push(f);
+                    facets.push(f);
                 }
             }
+            j = e;
         }
-        facets = next;
     }
     let epsilon = facets
         .iter()
@@ -261,16 +368,16 @@ pub fn hull(points: &[Vec<f64>], d: usize) -> Hull {
     let fact: f64 = (1..=d).map(|k| k as f64).product();
     let volume = facets
         .iter()
-        .map(|f| {
-            let m = DMatrix::from_fn(d, d, |r, c| pts[f.verts[r]][c] - interior[c]);
-            m.determinant().abs() / fact
-        })
+        .map(|f| abs_det(&pts, &f.verts[..d], &interior, d) / fact)
         .sum();
     Hull {
         rank,
         epsilon,
         volume,
-        facets: facets.into_iter().map(|f| f.verts).collect(),
+        facets: facets
+            .into_iter()
+            .map(|f| f.verts[..d].iter().map(|&v| v as usize).collect())
+            .collect(),
     }
 }
 
@@ -328,34 +435,35 @@ pub fn affine_rank(points: &[Vec<f64>], d: usize) -> usize {
     sv.iter().filter(|s| **s > 1e-9 * scale).count()
 }
 
-/// The unit normal and offset (`n·x = offset`) of the hyperplane through `d` points, by
-/// the generalised cross product (cofactors); `None` when they are affinely dependent.
-fn hyperplane(pts: &[Vec<f64>], verts: &[usize], d: usize) -> Option<(Vec<f64>, f64)> {
-    let o = &pts[verts[0]];
-    let rows: Vec<Vec<f64>> = verts[1..]
-        .iter()
-        .map(|&v| pts[v].iter().zip(o).map(|(a, b)| a - b).collect())
-        .collect();
-    let mut n = vec![0.0; d];
-    for (j, nj) in n.iter_mut().enumerate() {
-        let minor = DMatrix::from_fn(d - 1, d - 1, |r, c| rows[r][if c < j { c } else { c + 1 }]);
-        let sign = if j % 2 == 0 { 1.0 } else { -1.0 };
-        *nj = sign * minor.determinant();
-    }
-    let len = dot(&n, &n).sqrt();
-    if !(len.is_finite() && len > 1e-300) {
-        return None;
-    }
-    n.iter_mut().for_each(|v| *v /= len);
-    let offset = dot(&n, o);
-    Some((n, offset))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// Every facet by brute force: the hyperplanes through d-subsets with all points on one
+    /// The unit normal and offset (`n·x = offset`) of the hyperplane through `d` points, by
+    /// the generalised cross product (cofactors); `None` when they are affinely dependent.
+    fn hyperplane(pts: &[Vec<f64>], verts: &[usize], d: usize) -> Option<(Vec<f64>, f64)> {
+        let o = &pts[verts[0]];
+        let rows: Vec<Vec<f64>> = verts[1..]
+            .iter()
+            .map(|&v| pts[v].iter().zip(o).map(|(a, b)| a - b).collect())
+            .collect();
+        let mut n = vec![0.0; d];
+        for (j, nj) in n.iter_mut().enumerate() {
+            let minor =
+                DMatrix::from_fn(d - 1, d - 1, |r, c| rows[r][if c < j { c } else { c + 1 }]);
+            let sign = if j % 2 == 0 { 1.0 } else { -1.0 };
+            *nj = sign * minor.determinant();
+        }
+        let len = dot(&n, &n).sqrt();
+        if !(len.is_finite() && len > 1e-300) {
+            return None;
+        }
+        n.iter_mut().for_each(|v| *v /= len);
+        let offset = dot(&n, o);
+        Some((n, offset))
+    }
+
+    /// Every facet by brute force (hyperplanes by cofactors, not the hull's Gram–Schmidt): the hyperplanes through d-subsets with all points on one
     /// side; ε = the smallest offset, volume = sum of the cones from the centroid.
     fn brute(points: &[Vec<f64>], d: usize) -> (f64, f64) {
         let n = points.len();
