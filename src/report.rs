@@ -116,6 +116,11 @@ pub fn summary(
             },
             "mu_belief": o.mu_belief,
             "plan_error_mm": o.plan_error.map(|e| e * 1e3),
+            "grasp_quality": {
+                "epsilon_planned": o.quality.planned,
+                "epsilon_estimated": o.quality.estimated,
+                "epsilon_true": o.quality.truth,
+            },
         },
         "estimation": est,
         "versions": {

@@ -245,3 +245,29 @@ fn hand_grasp_writes_a_pose_that_loads_and_refuses_bad_input() {
     assert_eq!(code, 2);
     assert!(err.contains("expected X,Y,Z"), "{err}");
 }
+
+#[test]
+fn the_estimated_grasp_quality_matches_the_true_one_on_an_ideal_sensor() {
+    // slip.toml (the ideal sensor): the ε from the estimated contacts (centres of pressure,
+    // pad normals, torques about their centroid) within 5% of the true contacts' ε (about
+    // the true centre of mass); a cube pinched by four pads is in force closure.
+    let out = tmp_dir("quality");
+    let (code, _, err) = tg(&[
+        "scenario",
+        "scenarios/slip.toml",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let q = &s["outcome"]["grasp_quality"];
+    let (est, truth, plan) = (
+        q["epsilon_estimated"].as_f64().unwrap(),
+        q["epsilon_true"].as_f64().unwrap(),
+        q["epsilon_planned"].as_f64().unwrap(),
+    );
+    assert!(truth > 0.1, "{q}");
+    assert!((est - truth).abs() < 0.05 * truth, "{q}");
+    assert!((plan - truth).abs() < 0.1 * truth, "{q}");
+}

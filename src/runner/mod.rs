@@ -11,7 +11,7 @@ mod outcome;
 mod trial;
 
 pub use crate::timeline::Perturbation;
-pub use outcome::{HoldFigures, SqueezeFigures, TickRecord, TrialOutcome};
+pub use outcome::{HoldFigures, QualityFigures, SqueezeFigures, TickRecord, TrialOutcome};
 pub use trial::Trial;
 
 use crate::estimate::{EstimatorConfig, SlipDetectorConfig};

@@ -58,6 +58,21 @@ pub struct SqueezeFigures {
     pub final_estimated: Vec<f64>,
 }
 
+/// The Ferrari–Canny ε of a trial's grasp ([`crate::quality`], 8-edge cones, N per N of
+/// total normal force), from three sources. `None`: no contact to score.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct QualityFigures {
+    /// The plan's contacts and pad normals; torques about their centroid (the plan knows
+    /// no object centre); μ the estimator's prior.
+    pub planned: Option<f64>,
+    /// The last control tick's estimates of the pads in contact (centres of pressure, pad
+    /// normals); torques about their centroid; μ the friction belief at the end.
+    pub estimated: Option<f64>,
+    /// The true pad contacts at the end (force-weighted points and normals); torques about
+    /// the object's centre of mass; μ the contacts' own (the first pad's).
+    pub truth: Option<f64>,
+}
+
 /// How a trial ended.
 #[derive(Clone, Debug)]
 pub struct TrialOutcome {
@@ -116,6 +131,9 @@ pub struct TrialOutcome {
     /// planned contact, m (`None`: no planned pad in contact). With the plan from the model
     /// it measures how far the executed grasp is from the planned one.
     pub plan_error: Option<f64>,
+    /// The Ferrari–Canny ε of the grasp as planned, as estimated and as it truly is at the
+    /// end (see [`QualityFigures`]).
+    pub quality: QualityFigures,
     /// Records, one per control tick.
     pub ticks: Vec<TickRecord>,
     /// The averaged estimates of every pad at every tick, ticks × pads (see

@@ -2,7 +2,7 @@
 
 use super::accum::Accum;
 use super::closing::close;
-use super::outcome::{HoldFigures, TickRecord, TrialOutcome, recovery_time};
+use super::outcome::{HoldFigures, QualityFigures, TickRecord, TrialOutcome, recovery_time};
 use super::{RECOVERY_MARGIN, TrialConfig};
 use crate::estimate::{ContactEstimate, FrictionBelief, Perception, SlipDetector};
 use crate::grasp::GraspSetup;
@@ -449,6 +449,61 @@ impl<'a> Trial<'a> {
             })
             .collect();
         let plan_error = (!errs.is_empty()).then(|| errs.iter().sum::<f64>() / errs.len() as f64);
+        let quality = {
+            use crate::quality::{CONE_EDGES, Contact, grasp_quality};
+            // Contacts about a reference point: ε, or None without a contact.
+            let eps = |c: &[(nalgebra::Point3<f64>, Vector3<f64>)],
+                       about: Option<nalgebra::Point3<f64>>,
+                       mu: f64| {
+                if c.is_empty() {
+                    return None;
+                }
+                let centroid = nalgebra::Point3::from(
+                    c.iter().map(|(p, _)| p.coords).sum::<Vector3<f64>>() / c.len() as f64,
+                );
+                let o = about.unwrap_or(centroid);
+                let contacts: Vec<Contact> = c
+                    .iter()
+                    .map(|(p, n)| Contact {
+                        point: nalgebra::Point3::from(p - o),
+                        normal: *n,
+                    })
+                    .collect();
+                Some(grasp_quality(&contacts, mu, CONE_EDGES, None).epsilon)
+            };
+            let planned: Vec<_> = self
+                .plan
+                .c_des
+                .iter()
+                .zip(&self.plan.n_des)
+                .filter_map(|(c, n)| c.map(|c| (c, *n)))
+                .collect();
+            let last = self
+                .tick_estimates
+                .len()
+                .saturating_sub(self.hand.pads.len());
+            let estimated: Vec<_> = self.tick_estimates[last..]
+                .iter()
+                .filter(|e| e.in_contact)
+                .map(|e| (e.cop, e.normal))
+                .collect();
+            let touching: Vec<_> = self
+                .truth
+                .pads
+                .iter()
+                .filter(|t| t.in_contact && t.contact.normal_force > 0.0)
+                .collect();
+            let truth: Vec<_> = touching
+                .iter()
+                .map(|t| (t.contact.point, t.contact.normal))
+                .collect();
+            let mu_true = touching.first().map_or(0.0, |t| t.contact.friction);
+            QualityFigures {
+                planned: eps(&planned, None, self.cfg.estimator.mu),
+                estimated: eps(&estimated, None, self.belief.mu),
+                truth: eps(&truth, Some(self.world.object_com(self.obj)), mu_true),
+            }
+        };
         let recovered = self
             .perturb_times
             .iter()
@@ -505,6 +560,7 @@ impl<'a> Trial<'a> {
             slip_score,
             mu_belief: self.belief.mu,
             plan_error,
+            quality,
             ticks: self.ticks,
             tick_estimates: self.tick_estimates,
             tick_errors: self.tick_errors,

@@ -99,6 +99,14 @@ fn print_summary(
         "  {} pads in contact at the end, {} unsensed contacts (at most {:.2} N on links or off the pads)",
         outcome.pads_in_contact, outcome.unsensed_contacts, outcome.max_unsensed_force
     );
+    let q = &outcome.quality;
+    let eps = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
+    println!(
+        "  grasp quality (Ferrari-Canny epsilon, N/N): planned {}, estimated at the end {}, true at the end {}",
+        eps(q.planned),
+        eps(q.estimated),
+        eps(q.truth)
+    );
     let s = &outcome.slip_score;
     let pct = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{:.0}%", v * 100.0));
     println!(
