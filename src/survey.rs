@@ -141,6 +141,7 @@ fn survey_inner(urdf: &Path, seconds: f64) -> SurveyOutcome {
         pads,
         poses: BTreeMap::from([("open".to_string(), BTreeMap::new())]),
         decompose_meshes: false,
+        mass_floor: Default::default(),
         packages,
         source: urdf.to_path_buf(),
     };

@@ -24,6 +24,10 @@
 //! origin = { xyz = [0, 0, 0], rpy = [0, 0, 0] }  # pad frame in the link frame; z is outward
 //! taxels = { rows = 8, cols = 8 }  # taxel grid and skin (see TaxelGrid)
 //!
+//! [mass_floor]                     # least mass properties of a moving link
+//! mass = 1e-4                      # kg (default 1e-4; 0 turns it off)
+//! inertia = 1e-9                   # kg·m², principal moments (default 1e-9)
+//!
 //! [poses.open]                     # required; joints not named are 0
 //! index_mcp = 0.0
 //! ```
@@ -289,6 +293,10 @@ pub struct HandDescription {
     /// is a collision shape of its link.
     #[serde(default)]
     pub decompose_meshes: bool,
+    /// The least mass and principal moment of a moving link (default
+    /// [`MassFloor::default`]; zeros turn the floor off, for a study of the raw values).
+    #[serde(default)]
+    pub mass_floor: MassFloor,
     /// ROS package folders by name, for `package://NAME/...` mesh paths (relative paths
     /// resolve against this file's folder; default none). Searched before the folders in
     /// `ROS_PACKAGE_PATH` and the URDF's own ancestors.
@@ -297,6 +305,28 @@ pub struct HandDescription {
     /// The file this came from (set by [`HandDescription::load`]).
     #[serde(skip)]
     pub source: PathBuf,
+}
+
+/// `[mass_floor]`: the least mass properties of a moving link. Below them a near-massless
+/// link (a sensor frame, a CAD stand-in) makes the solver's effective mass matrix singular
+/// and the world diverge; they are raised to the floor with a warning.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct MassFloor {
+    /// Least mass, kg (default 1e-4: 0.1 g).
+    pub mass: f64,
+    /// Least principal moment of inertia about the centre of mass, kg·m² (default 1e-9:
+    /// a 0.1 g ball of 5 mm radius).
+    pub inertia: f64,
+}
+
+impl Default for MassFloor {
+    fn default() -> Self {
+        MassFloor {
+            mass: 1e-4,
+            inertia: 1e-9,
+        }
+    }
 }
 
 /// Density of links without `<inertial>` when `hand.toml` names none, kg/m³.
@@ -366,6 +396,18 @@ impl HandDescription {
             }
         };
         positive(self.density, "density")?;
+        nonneg(self.mass_floor.mass, "mass_floor.mass")?;
+        nonneg(self.mass_floor.inertia, "mass_floor.inertia")?;
+        if self.mass_floor.mass > 1.0 || self.mass_floor.inertia > 1e-3 {
+            return Err(ModelError::invalid(
+                p,
+                "mass_floor",
+                format!(
+                    "expected a floor of at most 1 kg and 1e-3 kg m^2, got {} kg and {} kg m^2",
+                    self.mass_floor.mass, self.mass_floor.inertia
+                ),
+            ));
+        }
         positive(self.joint_defaults.effort, "joint_defaults.effort")?;
         positive(self.joint_defaults.velocity, "joint_defaults.velocity")?;
         let jd = &self.joint_defaults;

@@ -81,6 +81,7 @@ pub fn propose(
         pads: Vec::new(),
         poses: BTreeMap::from([("open".to_string(), BTreeMap::new())]),
         decompose_meshes: false,
+        mass_floor: Default::default(),
         packages: packages.clone(),
         source: urdf.to_path_buf(),
     };

@@ -25,8 +25,8 @@ pub use error::ModelError;
 pub(crate) use error::one_line;
 pub use geometry::{CollisionShape, Geometry};
 pub use hand::{
-    ActuatorConfig, ActuatorOverride, HandDescription, JointDefaults, PadDescription, PadShape,
-    TaxelGrid,
+    ActuatorConfig, ActuatorOverride, HandDescription, JointDefaults, MassFloor, PadDescription,
+    PadShape, TaxelGrid,
 };
 pub use hand::{DEFAULT_DENSITY, Origin, SENSING_DEPTH, SENSING_EDGE, line_col, rpy_isometry};
 pub use inertia::Inertial;

@@ -64,6 +64,7 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
     let mut clipped_inertial: Vec<String> = Vec::new();
     let mut floored: Vec<String> = Vec::new();
     let mut as_fixed: Vec<String> = Vec::new();
+    let mut below_floor: Vec<String> = Vec::new();
     for link in &robot.links {
         let el = format!("link '{}'", link.name);
         let mut shapes = Vec::new();
@@ -453,6 +454,23 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
             };
             floored.push(b.name.clone());
         }
+        // Near-massless links: raised to `[mass_floor]`.
+        let floor = desc.mass_floor;
+        let mut raised = false;
+        if b.inertial.mass < floor.mass {
+            b.inertial.mass = floor.mass;
+            raised = true;
+        }
+        let se = b.inertial.inertia.symmetric_eigen();
+        if se.eigenvalues.iter().any(|e| *e < floor.inertia) {
+            let e = se.eigenvalues.map(|e| e.max(floor.inertia));
+            b.inertial.inertia =
+                se.eigenvectors * Matrix3::from_diagonal(&e) * se.eigenvectors.transpose();
+            raised = true;
+        }
+        if raised {
+            below_floor.push(b.name.clone());
+        }
         debug_assert_eq!(joints[i - 1].parent_body, b.parent.unwrap());
     }
 
@@ -472,6 +490,10 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
         (
             &floored,
             "moving link(s) without mass or collision geometry given a floor of 1 g and 4e-8 kg m^2",
+        ),
+        (
+            &below_floor,
+            "moving link(s) below [mass_floor] raised to it (mass, principal moments)",
         ),
         (
             &as_fixed,
