@@ -72,6 +72,13 @@ fn hand_init_proposes_the_shipped_pads_of_all_three_hands() {
             assert!((pc - sc).norm() < 1e-5, "{hand} {pl}: centre {pc} vs {sc}");
             assert!(pn.dot(sn) > 1.0 - 1e-9, "{hand} {pl}: normal {pn} vs {sn}");
         }
+        // Pads are named after the finger a link's name says (the four-finger hand's are the
+        // shipped names), else after the link.
+        let names: Vec<&str> = proposed.pads.iter().map(|p| p.name.as_str()).collect();
+        match hand {
+            "four_finger" => assert_eq!(names, ["index", "middle", "ring", "thumb"]),
+            _ => assert!(proposed.pads.iter().all(|p| p.name == p.link), "{names:?}"),
+        }
         // Same joints, limits and open pose; the Allegro's gains are the shipped ones.
         assert_eq!(proposed.poses["open"], shipped.poses["open"], "{hand}");
         if hand == "allegro" {

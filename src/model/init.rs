@@ -9,7 +9,8 @@
 //! magnitude, the flexion side of a finger), and is fitted to the shape: a cap on a sphere
 //! or a capsule end, a cylinder patch on a capsule or cylinder side, a flat patch on a box
 //! face, a sphere cap fitted to a mesh's hull where the hull is round there (a flat patch
-//! where it is not).
+//! where it is not). A pad is named after the finger its link's name says (`thumb`,
+//! `index`, `middle`, `ring`, `little`, `pinky`) when that is unique, else after the link.
 
 use super::{
     ActuatorConfig, ActuatorOverride, Geometry, HandDescription, HandModel, JointKind, Kinematics,
@@ -179,6 +180,8 @@ pub fn propose(
         });
     }
 
+    name_by_finger(&mut chains);
+
     // The proposal must load: a pad the loader refuses is dropped with a note, one at a
     // time (the loader names the first it refuses).
     loop {
@@ -221,6 +224,30 @@ pub fn propose(
         open: open_named,
         warnings: model.warnings.clone(),
     })
+}
+
+/// The finger words a pad is named after when its link's name holds exactly one of them.
+const FINGERS: [&str; 6] = ["thumb", "index", "middle", "ring", "little", "pinky"];
+
+/// Renames each pad after the finger its link's name says (`right_hand_thumb_2_link` →
+/// `thumb`) where that name is unique among the pads; the others keep the link's name.
+fn name_by_finger(chains: &mut [ChainProposal]) {
+    let word = |link: &str| {
+        let l = link.to_ascii_lowercase();
+        let hits: Vec<&str> = FINGERS.iter().copied().filter(|f| l.contains(f)).collect();
+        (hits.len() == 1).then(|| hits[0].to_string())
+    };
+    let words: Vec<Option<String>> = chains
+        .iter()
+        .map(|c| c.pad.as_ref().and_then(|p| word(&p.link)))
+        .collect();
+    for (c, w) in chains.iter_mut().zip(&words) {
+        if let (Some(p), Some(w)) = (c.pad.as_mut(), w)
+            && words.iter().filter(|x| x.as_ref() == Some(w)).count() == 1
+        {
+            p.name = w.clone();
+        }
+    }
 }
 
 /// The centre of a collision shape in its body frame (a mesh hull's vertex mean).
