@@ -80,6 +80,54 @@ pub struct Table {
     pub height: f64,
 }
 
+impl SearchConfig {
+    /// Checks the settings against `hand`: at least one pad, each one of its pads, μ ≥ 0,
+    /// 1 to 100000 starts.
+    pub fn check(&self, hand: &HandModel) -> Result<(), SearchError> {
+        use crate::validate::FieldError;
+        if self.pads.is_empty() {
+            return Err(FieldError::new("pads", "expected at least one pad").into());
+        }
+        if let Some(p) = self.pads.iter().find(|&&p| p >= hand.pads.len()) {
+            return Err(FieldError::new("pads", format!("no pad {p}")).into());
+        }
+        if !(self.mu.is_finite() && self.mu >= 0.0) {
+            return Err(
+                FieldError::new("mu", format!("expected a value >= 0, got {}", self.mu)).into(),
+            );
+        }
+        if self.starts == 0 || self.starts > 100_000 {
+            return Err(FieldError::new(
+                "starts",
+                format!("expected 1..=100000, got {}", self.starts),
+            )
+            .into());
+        }
+        Ok(())
+    }
+}
+
+/// Every collision shape of the hand as a Parry shape, with its body and its pose in the
+/// body frame: built once per search, not per candidate.
+fn hand_colliders(hand: &HandModel) -> Vec<(usize, Isometry3<f64>, rapier3d::prelude::Collider)> {
+    hand.bodies
+        .iter()
+        .enumerate()
+        .flat_map(|(b, body)| {
+            body.shapes.iter().map(move |s| {
+                let (builder, offset) = crate::sim::shape_collider(&s.geometry);
+                (b, s.origin * offset, builder.build())
+            })
+        })
+        .collect()
+}
+
+/// What a candidate is scored against: the object's surface and the hand's colliders.
+struct Scene {
+    surface: Surface,
+    colliders: Vec<(usize, Isometry3<f64>, rapier3d::prelude::Collider)>,
+}
+
 impl Default for SearchConfig {
     fn default() -> Self {
         SearchConfig {
@@ -136,9 +184,6 @@ pub enum SearchError {
     /// A bad setting (the field and what was expected).
     #[error(transparent)]
     Config(#[from] crate::validate::FieldError),
-    /// The simulator could not build the object or a hand shape.
-    #[error(transparent)]
-    Sim(#[from] crate::sim::SimError),
 }
 
 /// The object's surface in its own frame: signed distance (negative inside) and outward
@@ -147,14 +192,17 @@ pub enum SearchError {
 struct Surface {
     shape: ObjectShape,
     collider: rapier3d::prelude::Collider,
+    /// The collider's pose in the object frame (Rapier's cylinders lie along y).
+    offset: Isometry3<f64>,
 }
 
 impl Surface {
     fn new(shape: &ObjectShape) -> Self {
-        let (builder, _) = shape.collider();
+        let (builder, offset) = shape.collider();
         Surface {
             shape: shape.clone(),
             collider: builder.build(),
+            offset,
         }
     }
 
@@ -315,24 +363,12 @@ pub fn search(
     object_in_palm: &Isometry3<f64>,
     cfg: &SearchConfig,
 ) -> Result<SearchReport, SearchError> {
-    use crate::validate::FieldError;
-    if cfg.pads.is_empty() {
-        return Err(FieldError::new("pads", "expected at least one pad").into());
-    }
-    for &p in &cfg.pads {
-        if p >= hand.pads.len() {
-            return Err(FieldError::new("pads", format!("no pad {p}")).into());
-        }
-    }
-    if !(cfg.mu.is_finite() && cfg.mu >= 0.0) {
-        return Err(FieldError::new("mu", format!("expected a value >= 0, got {}", cfg.mu)).into());
-    }
-    if cfg.starts == 0 || cfg.starts > 100_000 {
-        return Err(
-            FieldError::new("starts", format!("expected 1..=100000, got {}", cfg.starts)).into(),
-        );
-    }
-    let surface = Surface::new(object);
+    cfg.check(hand)?;
+    let scene = Scene {
+        surface: Surface::new(object),
+        colliders: hand_colliders(hand),
+    };
+    let surface = &scene.surface;
     let kin = Kinematics::new(hand);
     let open = hand.poses["open"].clone();
     let mut vars: Vec<usize> = cfg
@@ -500,7 +536,7 @@ pub fn search(
             least_squares(&mut x, iterations, |x| residual(x, round, centring), &clamp);
         }
         let (q, object_pose) = unpack(&x);
-        let c = evaluate_with(hand, &kin, &surface, &object_pose, cfg, &q)?;
+        let c = evaluate_with(hand, &kin, &scene, &object_pose, cfg, &q);
         if c.gap > GAP_TOLERANCE || c.normal_error > NORMAL_TOLERANCE {
             continue;
         }
@@ -556,7 +592,7 @@ pub fn search(
                 &clamp,
             );
             let (q, object_pose) = unpack(&x);
-            let c = evaluate_with(hand, &kin, &surface, &object_pose, cfg, &q)?;
+            let c = evaluate_with(hand, &kin, &scene, &object_pose, cfg, &q);
             if valid(&c) && c.quality.epsilon > found[i].quality.epsilon {
                 found[i] = c;
             }
@@ -593,18 +629,24 @@ pub fn evaluate(
     cfg: &SearchConfig,
     q: &DVector<f64>,
 ) -> Result<Candidate, SearchError> {
+    cfg.check(hand)?;
     let kin = Kinematics::new(hand);
-    evaluate_with(hand, &kin, &Surface::new(object), object_in_palm, cfg, q)
+    let scene = Scene {
+        surface: Surface::new(object),
+        colliders: hand_colliders(hand),
+    };
+    Ok(evaluate_with(hand, &kin, &scene, object_in_palm, cfg, q))
 }
 
 fn evaluate_with(
     hand: &HandModel,
     kin: &Kinematics,
-    surface: &Surface,
+    scene: &Scene,
     object_pose: &Isometry3<f64>,
     cfg: &SearchConfig,
     q: &DVector<f64>,
-) -> Result<Candidate, SearchError> {
+) -> Candidate {
+    let surface = &scene.surface;
     let poses = kin.poses(q.as_slice());
     let inv = object_pose.inverse();
     let mut contacts = Vec::new();
@@ -628,8 +670,8 @@ fn evaluate_with(
         })
         .collect();
     let quality = quality::grasp_quality(&local, cfg.mu, quality::CONE_EDGES, None);
-    let penetration = penetration(hand, kin, q, surface, object_pose, cfg.table.as_ref())?;
-    Ok(Candidate {
+    let penetration = penetration(&poses, scene, object_pose, cfg.table.as_ref());
+    Candidate {
         q: q.clone(),
         object_in_palm: *object_pose,
         contacts,
@@ -637,7 +679,7 @@ fn evaluate_with(
         gap,
         normal_error,
         penetration,
-    })
+    }
 }
 
 /// The point of the convex hull of `v` (at most a few vectors) nearest the origin: the
@@ -787,20 +829,17 @@ fn least_squares(
     cost
 }
 
-/// The deepest any collision shape of the hand enters the object at `q`, m (0 when none
-/// touches it).
+/// The deepest any collision shape of the hand enters the object (or the table) at the body
+/// poses `poses`, m (0 when none touches it).
 fn penetration(
-    hand: &HandModel,
-    kin: &Kinematics,
-    q: &DVector<f64>,
-    surface: &Surface,
+    poses: &crate::model::LinkPoses,
+    scene: &Scene,
     object_pose: &Isometry3<f64>,
     table: Option<&Table>,
-) -> Result<f64, SearchError> {
+) -> f64 {
     use crate::convert::iso_to_glam;
-    let poses = kin.poses(q.as_slice());
-    let (_, object_offset) = surface.shape.collider();
-    let obj = iso_to_glam(&(object_pose * object_offset));
+    let surface = &scene.surface;
+    let obj = iso_to_glam(&(object_pose * surface.offset));
     let mut deepest: f64 = 0.0;
     let floor = table.map(|t| {
         let up = t.up.normalize();
@@ -811,44 +850,35 @@ fn penetration(
             iso_to_glam(&Isometry3::translation(at.x, at.y, at.z)),
         )
     });
-    for (b, body) in hand.bodies.iter().enumerate() {
-        for s in &body.shapes {
-            let (builder, offset) = crate::sim::shape_collider(&s.geometry);
-            let collider = builder.build();
-            let pose = iso_to_glam(&(poses.bodies[b] * s.origin * offset));
-            // Into the table (the half-space below it).
-            if let Some((half, at)) = &floor
-                && let Ok(Some(c)) = parry3d::query::contact(at, half, &pose, collider.shape(), 0.0)
-            {
-                deepest = deepest.max(-c.dist as f64);
-            }
-            match parry3d::query::contact(
-                &pose,
-                collider.shape(),
-                &obj,
-                surface.collider.shape(),
-                0.0,
-            ) {
-                Ok(Some(c)) => deepest = deepest.max(-c.dist as f64),
-                Ok(None) => {}
-                Err(_) => {
-                    if parry3d::query::intersection_test(
-                        &pose,
-                        collider.shape(),
-                        &obj,
-                        surface.collider.shape(),
-                    )
-                    .is_ok_and(|i| i.intersecting)
-                    {
-                        // A shape pair without a contact query (a trimesh against a mesh
-                        // hull): intersecting counts as entering.
-                        deepest = deepest.max(PENETRATION_TOLERANCE * 2.0);
-                    }
+    for (b, in_body, collider) in &scene.colliders {
+        let pose = iso_to_glam(&(poses.bodies[*b] * in_body));
+        // Into the table (the half-space below it).
+        if let Some((half, at)) = &floor
+            && let Ok(Some(c)) = parry3d::query::contact(at, half, &pose, collider.shape(), 0.0)
+        {
+            deepest = deepest.max(-c.dist as f64);
+        }
+        match parry3d::query::contact(&pose, collider.shape(), &obj, surface.collider.shape(), 0.0)
+        {
+            Ok(Some(c)) => deepest = deepest.max(-c.dist as f64),
+            Ok(None) => {}
+            Err(_) => {
+                if parry3d::query::intersection_test(
+                    &pose,
+                    collider.shape(),
+                    &obj,
+                    surface.collider.shape(),
+                )
+                .is_ok_and(|i| i.intersecting)
+                {
+                    // A shape pair without a contact query (a trimesh against a mesh
+                    // hull): intersecting counts as entering.
+                    deepest = deepest.max(PENETRATION_TOLERANCE * 2.0);
                 }
             }
         }
     }
-    Ok(deepest)
+    deepest
 }
 
 #[cfg(test)]
