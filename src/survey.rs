@@ -133,18 +133,7 @@ fn survey_inner(urdf: &Path, seconds: f64) -> SurveyOutcome {
         Err(e) if e.to_string().contains("expected at least one actuated") => Vec::new(),
         Err(e) => return classify(e.to_string(), urdf),
     };
-    let desc = HandDescription {
-        urdf: urdf.to_path_buf(),
-        density: crate::model::DEFAULT_DENSITY,
-        joint_defaults: Default::default(),
-        actuator: Default::default(),
-        pads,
-        poses: BTreeMap::from([("open".to_string(), BTreeMap::new())]),
-        decompose_meshes: false,
-        mass_floor: Default::default(),
-        packages,
-        source: urdf.to_path_buf(),
-    };
+    let desc = HandDescription::for_urdf(urdf, packages, pads);
     let hand = match HandModel::from_description(&desc) {
         Ok(h) => h,
         Err(e) => return classify(e.to_string(), urdf),

@@ -337,6 +337,28 @@ fn default_density() -> f64 {
 }
 
 impl HandDescription {
+    /// The description of `urdf` a hand.toml with only `urdf`, `[packages]` and these pads
+    /// would give: every default, an `open` pose naming no joint (as `hand init` and
+    /// `hand survey` load a URDF before any hand.toml exists).
+    pub fn for_urdf(
+        urdf: &Path,
+        packages: BTreeMap<String, PathBuf>,
+        pads: Vec<PadDescription>,
+    ) -> Self {
+        HandDescription {
+            urdf: urdf.to_path_buf(),
+            density: DEFAULT_DENSITY,
+            joint_defaults: Default::default(),
+            actuator: Default::default(),
+            pads,
+            poses: BTreeMap::from([("open".to_string(), BTreeMap::new())]),
+            decompose_meshes: false,
+            mass_floor: Default::default(),
+            packages,
+            source: urdf.to_path_buf(),
+        }
+    }
+
     /// Reads and validates `hand.toml`; `urdf` is resolved against the file's folder.
     pub fn load(path: &Path) -> Result<Self, ModelError> {
         let text = crate::validate::read_text_capped(path).map_err(|source| ModelError::Io {

@@ -74,18 +74,7 @@ pub fn propose(
     urdf: &Path,
     packages: &BTreeMap<String, PathBuf>,
 ) -> Result<HandProposal, ModelError> {
-    let mut desc = HandDescription {
-        urdf: urdf.to_path_buf(),
-        density: super::hand::DEFAULT_DENSITY,
-        joint_defaults: Default::default(),
-        actuator: Default::default(),
-        pads: Vec::new(),
-        poses: BTreeMap::from([("open".to_string(), BTreeMap::new())]),
-        decompose_meshes: false,
-        mass_floor: Default::default(),
-        packages: packages.clone(),
-        source: urdf.to_path_buf(),
-    };
+    let mut desc = HandDescription::for_urdf(urdf, packages.clone(), Vec::new());
     let model = HandModel::from_description(&desc)?;
     if model.joints.is_empty() {
         return Err(ModelError::invalid(
@@ -626,10 +615,7 @@ fn round_sig(v: f64) -> f64 {
 }
 
 fn rounded(v: [f64; 3], step: f64) -> [f64; 3] {
-    v.map(|x| {
-        let r = (x / step).round() * step;
-        if r == 0.0 { 0.0 } else { r }
-    })
+    v.map(|x| round_to(x, step))
 }
 
 /// A TOML key: bare when it can be, quoted otherwise.
@@ -803,8 +789,9 @@ fn shape_toml(s: &PadShape) -> String {
     }
 }
 
+/// `v` to a multiple of `step` (−0 as 0).
 fn round_to(v: f64, step: f64) -> f64 {
-    (v / step).round() * step
+    (v / step).round() * step + 0.0
 }
 
 /// `path` relative to `dir` when both are under a common ancestor, else `path` as given.
