@@ -976,23 +976,24 @@ fn blanked_bytes(s: &str) -> String {
         .collect()
 }
 
+/// The byte ranges of every start tag beginning with `open` (`"<axis"`): from `<` to the
+/// `>` that closes it.
+fn open_tags(text: &str, open: &str) -> Vec<std::ops::Range<usize>> {
+    text.match_indices(open)
+        .filter_map(|(start, _)| text[start..].find('>').map(|e| start..start + e + 1))
+        .collect()
+}
+
 fn tolerate(text: &str, path: &Path, warnings: &mut Vec<String>) -> String {
     let mut out = text.to_string();
     // Textures without a filename.
     let mut blanked = 0;
-    let mut from = 0;
-    while let Some(off) = out[from..].find("<texture") {
-        let start = from + off;
-        let Some(end) = out[start..].find('>').map(|e| start + e + 1) else {
-            break;
-        };
-        let tag = &out[start..end];
-        if tag.ends_with("/>") && !tag.contains("filename") {
-            let blank = blanked_bytes(tag);
-            out.replace_range(start..end, &blank);
+    for tag in open_tags(&out, "<texture") {
+        if out[tag.clone()].ends_with("/>") && !out[tag.clone()].contains("filename") {
+            let blank = blanked_bytes(&out[tag.clone()]);
+            out.replace_range(tag, &blank);
             blanked += 1;
         }
-        from = end;
     }
     if blanked > 0 {
         warnings.push(format!(
@@ -1036,19 +1037,14 @@ fn tolerate(text: &str, path: &Path, warnings: &mut Vec<String>) -> String {
             path.display()
         ));
     }
-    // <axis> without xyz: (1, 0, 0), as ROS's urdfdom takes it.
+    // <axis> without xyz: (1, 0, 0), as ROS's urdfdom takes it. Last first: an insertion
+    // moves what follows it.
     let mut axes = 0;
-    let mut from = 0;
-    while let Some(off) = out[from..].find("<axis") {
-        let start = from + off;
-        let Some(end) = out[start..].find('>').map(|e| start + e + 1) else {
-            break;
-        };
-        if !out[start..end].contains("xyz") {
-            out.insert_str(start + "<axis".len(), r#" xyz="1 0 0""#);
+    for tag in open_tags(&out, "<axis").into_iter().rev() {
+        if !out[tag.clone()].contains("xyz") {
+            out.insert_str(tag.start + "<axis".len(), r#" xyz="1 0 0""#);
             axes += 1;
         }
-        from = start + "<axis".len();
     }
     if axes > 0 {
         warnings.push(format!(
