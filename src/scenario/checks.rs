@@ -287,31 +287,23 @@ impl Scenario {
                 msg: format!("{}: {msg}", keys.join(".")),
             })
         };
-        if let Some(p) = &self.grasp.close_toward
-            && !hand.poses.contains_key(p)
-        {
-            let names: Vec<&str> = hand.poses.keys().map(|s| s.as_str()).collect();
-            return err(
-                &["grasp", "close_toward"],
-                format!(
-                    "no pose '{p}' in {} (has: {})",
-                    self.hand.file.display(),
-                    names.join(", ")
-                ),
-            );
-        }
-        if let Some(p) = &self.grasp.pose
-            && !hand.poses.contains_key(p)
-        {
-            let names: Vec<&str> = hand.poses.keys().map(|s| s.as_str()).collect();
-            return err(
-                &["grasp", "pose"],
-                format!(
-                    "no pose '{p}' in {} (has: {})",
-                    self.hand.file.display(),
-                    names.join(", ")
-                ),
-            );
+        for (key, pose) in [
+            ("close_toward", &self.grasp.close_toward),
+            ("pose", &self.grasp.pose),
+        ] {
+            if let Some(p) = pose
+                && !hand.poses.contains_key(p)
+            {
+                let names: Vec<&str> = hand.poses.keys().map(|s| s.as_str()).collect();
+                return err(
+                    &["grasp", key],
+                    format!(
+                        "no pose '{p}' in {} (has: {})",
+                        self.hand.file.display(),
+                        names.join(", ")
+                    ),
+                );
+            }
         }
         let located = |e: FieldError| {
             let (line, col) = locate(text, &e.keys());
