@@ -253,20 +253,19 @@ pub fn hull(points: &[Vec<f64>], d: usize) -> Hull {
             q
         })
         .collect();
-    let slices: Vec<Vec<f64>> = pts.iter().map(|p| p[..d].to_vec()).collect();
     // Initial simplex: greedily the points farthest from the affine hull of those chosen.
     let far = (0..pts.len())
-        .max_by(|&a, &b| dist2(&slices[a], &slices[0]).total_cmp(&dist2(&slices[b], &slices[0])))
+        .max_by(|&a, &b| dist2(&pts[a], &pts[0]).total_cmp(&dist2(&pts[b], &pts[0])))
         .unwrap_or(0);
     let mut chosen = vec![far];
     while chosen.len() < d + 1 {
-        let basis = orthonormal_basis(&slices, &chosen);
+        let basis = orthonormal_basis(&pts, &chosen);
         let best = (0..pts.len())
             .filter(|i| !chosen.contains(i))
             .max_by(|&a, &b| {
-                residual(&slices[a], &slices[chosen[0]], &basis).total_cmp(&residual(
-                    &slices[b],
-                    &slices[chosen[0]],
+                residual(&pts[a], &pts[chosen[0]], &basis).total_cmp(&residual(
+                    &pts[b],
+                    &pts[chosen[0]],
                     &basis,
                 ))
             })
@@ -389,8 +388,9 @@ fn dist2(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum()
 }
 
-/// Orthonormal basis of the directions `p_k − p_0` of the chosen points.
-fn orthonormal_basis(pts: &[Vec<f64>], chosen: &[usize]) -> Vec<Vec<f64>> {
+/// Orthonormal basis of the directions `p_k − p_0` of the chosen points (coordinates past
+/// the dimension are 0 and stay 0).
+fn orthonormal_basis(pts: &[Pt], chosen: &[usize]) -> Vec<Vec<f64>> {
     let mut basis: Vec<Vec<f64>> = Vec::new();
     for &c in &chosen[1..] {
         let mut v: Vec<f64> = pts[c]
