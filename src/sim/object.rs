@@ -45,31 +45,35 @@ pub enum ObjectShape {
 }
 
 impl ObjectShape {
-    /// Volume, m³.
-    pub fn volume(&self) -> f64 {
+    /// The primitive as a hand collision geometry (same conventions: along z, centred),
+    /// `None` for the meshes.
+    fn primitive(&self) -> Option<crate::model::Geometry> {
         use crate::model::Geometry;
-        match self {
-            ObjectShape::Box { half_extents } => Geometry::Box {
-                half_extents: *half_extents,
-            }
-            .volume(),
-            ObjectShape::Sphere { radius } => Geometry::Sphere { radius: *radius }.volume(),
+        Some(match *self {
+            ObjectShape::Box { half_extents } => Geometry::Box { half_extents },
+            ObjectShape::Sphere { radius } => Geometry::Sphere { radius },
             ObjectShape::Cylinder {
                 radius,
                 half_height,
             } => Geometry::Cylinder {
-                radius: *radius,
-                half_length: *half_height,
-            }
-            .volume(),
+                radius,
+                half_length: half_height,
+            },
             ObjectShape::Capsule {
                 radius,
                 half_height,
             } => Geometry::Capsule {
-                radius: *radius,
-                half_length: *half_height,
-            }
-            .volume(),
+                radius,
+                half_length: half_height,
+            },
+            ObjectShape::ConvexMesh { .. } | ObjectShape::TriMesh { .. } => return None,
+        })
+    }
+
+    /// Volume, m³.
+    pub fn volume(&self) -> f64 {
+        use crate::model::Geometry;
+        match self {
             ObjectShape::ConvexMesh { points } => {
                 let pts: Vec<_> = points
                     .iter()
@@ -92,32 +96,12 @@ impl ObjectShape {
                 source: Default::default(),
             }
             .volume(),
+            primitive => primitive.primitive().map_or(0.0, |g| g.volume()),
         }
     }
 
     pub(crate) fn collider(&self) -> (ColliderBuilder, Isometry3<f64>) {
         match self {
-            ObjectShape::Box { half_extents: h } => (
-                ColliderBuilder::cuboid(h.x as f32, h.y as f32, h.z as f32),
-                Isometry3::identity(),
-            ),
-            ObjectShape::Sphere { radius } => {
-                (ColliderBuilder::ball(*radius as f32), Isometry3::identity())
-            }
-            ObjectShape::Cylinder {
-                radius,
-                half_height,
-            } => (
-                ColliderBuilder::cylinder(*half_height as f32, *radius as f32),
-                Isometry3::rotation(Vector3::x() * std::f64::consts::FRAC_PI_2),
-            ),
-            ObjectShape::Capsule {
-                radius,
-                half_height,
-            } => (
-                ColliderBuilder::capsule_z(*half_height as f32, *radius as f32),
-                Isometry3::identity(),
-            ),
             ObjectShape::ConvexMesh { points } => {
                 let pts: Vec<_> = points.iter().map(crate::convert::point_to_glam).collect();
                 (
@@ -140,6 +124,7 @@ impl ObjectShape {
                     Isometry3::identity(),
                 )
             }
+            primitive => super::shape_collider(&primitive.primitive().expect("a primitive")),
         }
     }
 }
