@@ -12,6 +12,7 @@ mod friction_belief;
 mod grasp_search;
 mod hand_init;
 mod kinematics;
+mod mjcf;
 mod montecarlo;
 mod no_alloc;
 mod plan;

@@ -1,7 +1,7 @@
 //! The hand description file, `hand.toml`, beside the URDF.
 //!
 //! ```toml
-//! urdf = "four_finger.urdf"        # relative to this file
+//! urdf = "four_finger.urdf"        # relative to this file; or mjcf = "hand.xml" (MuJoCo)
 //! density = 1100.0                 # kg/m³, for links without <inertial> (default 1000)
 //!
 //! [joint_defaults]                 # used where the URDF says effort="0" or has no limits
@@ -272,7 +272,10 @@ pub struct PadDescription {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct HandDescription {
-    /// The URDF file (resolved to an absolute or caller-relative path at load).
+    /// The robot file, `urdf = "..."` or `mjcf = "..."` (either key takes either format:
+    /// the file's root element, `<robot>` or `<mujoco>`, decides); resolved against this
+    /// file's folder at load.
+    #[serde(alias = "mjcf")]
     pub urdf: PathBuf,
     /// Density used for links without `<inertial>`, kg/m³ (default 1000).
     #[serde(default = "default_density")]

@@ -10,7 +10,8 @@
 //! or a capsule end, a cylinder patch on a capsule or cylinder side, a flat patch on a box
 //! face, a sphere cap fitted to a mesh's hull where the hull is round there (a flat patch
 //! where it is not). A pad is named after the finger its link's name says (`thumb`,
-//! `index`, `middle`, `ring`, `little`, `pinky`) when that is unique, else after the link.
+//! `index`, `middle`, `ring`, `little`, `pinky`, or as a word of it `th`, `ff`/`if`, `mf`,
+//! `rf`, `lf`) when that is unique, else after the link.
 
 use super::{
     ActuatorConfig, ActuatorOverride, Geometry, HandDescription, HandModel, JointKind, Kinematics,
@@ -65,6 +66,8 @@ pub struct HandProposal {
     pub open: BTreeMap<String, f64>,
     /// The loader's warnings.
     pub warnings: Vec<String>,
+    /// The robot file's format (an MJCF's actuators set their joints' gains).
+    pub format: super::ModelFormat,
 }
 
 /// Proposes a hand description for `urdf`: loads it without pads, picks the fingertips and
@@ -212,18 +215,37 @@ pub fn propose(
         efforts,
         open: open_named,
         warnings: model.warnings.clone(),
+        format: model.format,
     })
 }
 
 /// The finger words a pad is named after when its link's name holds exactly one of them.
 const FINGERS: [&str; 6] = ["thumb", "index", "middle", "ring", "little", "pinky"];
 
+/// Finger abbreviations, matched as whole words of a link's name (`if_ds` → `index`): the
+/// Shadow and LEAP conventions (`ff`, first finger, is the index).
+const FINGER_ABBREVIATIONS: [(&str, &str); 6] = [
+    ("th", "thumb"),
+    ("ff", "index"),
+    ("if", "index"),
+    ("mf", "middle"),
+    ("rf", "ring"),
+    ("lf", "little"),
+];
+
 /// Renames each pad after the finger its link's name says (`right_hand_thumb_2_link` →
 /// `thumb`) where that name is unique among the pads; the others keep the link's name.
 fn name_by_finger(chains: &mut [ChainProposal]) {
     let word = |link: &str| {
         let l = link.to_ascii_lowercase();
-        let hits: Vec<&str> = FINGERS.iter().copied().filter(|f| l.contains(f)).collect();
+        let mut hits: Vec<&str> = FINGERS.iter().copied().filter(|f| l.contains(f)).collect();
+        for token in l.split(|c: char| !c.is_ascii_alphanumeric()) {
+            for (short, finger) in FINGER_ABBREVIATIONS {
+                if token == short && !hits.contains(&finger) {
+                    hits.push(finger);
+                }
+            }
+        }
         (hits.len() == 1).then(|| hits[0].to_string())
     };
     let words: Vec<Option<String>> = chains
@@ -508,26 +530,29 @@ fn fit_hull(
             }
         }
     }
-    // A flat patch as large as the hull is flat around the hit point, 4 to 20 mm a side.
+    // A flat patch over the hull's flat face around the hit point (its vertices within
+    // 1.5 mm of the face's plane), centred on it, 4 to 40 mm a side: a contact on the
+    // face is a pad contact wherever on the face it is.
     let rot = frame_facing(&face_normal, &Vector3::z());
     let (x, y) = (rot * Vector3::x(), rot * Vector3::y());
     let flat: Vec<&Point3<f64>> = vertices
         .iter()
         .filter(|v| face_normal.dot(&(*v - hit)).abs() < 0.0015)
         .collect();
-    let extent = |axis: &Vector3<f64>| {
+    let span = |axis: &Vector3<f64>| {
         let (lo, hi) = flat.iter().fold((0.0f64, 0.0f64), |(lo, hi), v| {
             let t = axis.dot(&(*v - hit));
             (lo.min(t), hi.max(t))
         });
-        (2.0 * lo.abs().min(hi)).clamp(0.004, 0.020)
+        let size = (hi - lo).clamp(0.004, 0.040);
+        ((lo + hi) * 0.5, size)
     };
+    let ((cx, sx), (cy, sy)) = (span(&x), span(&y));
+    let centre = hit + x * cx + y * cy;
     Some((
-        Isometry3::from_parts(Translation3::from(hit.coords), rot),
-        PadShape::Flat {
-            size: [extent(&x), extent(&y)],
-        },
-        format!("a flat patch on the hull of {file}"),
+        Isometry3::from_parts(Translation3::from(centre.coords), rot),
+        PadShape::Flat { size: [sx, sy] },
+        format!("a flat patch on the flat face of the hull of {file}"),
     ))
 }
 
@@ -673,7 +698,9 @@ impl HandProposal {
             let more = if short.len() < w.len() { " ..." } else { "" };
             o += &format!("# loader: {short}{more}\n");
         }
-        o += &format!("urdf = {:?}\n", rel(&self.urdf));
+        let mjcf = self.format == super::ModelFormat::Mjcf;
+        let key = if mjcf { "mjcf" } else { "urdf" };
+        o += &format!("{key} = {:?}\n", rel(&self.urdf));
         o += "# kg/m³, for links without <inertial> (their mass comes from their collision shapes)\n";
         o += &format!("density = {}\n", num(super::hand::DEFAULT_DENSITY));
         if !self.packages.is_empty() {
@@ -687,6 +714,9 @@ impl HandProposal {
         o += &format!("effort = {}                # N·m\n", num(jd.effort));
         o += &format!("velocity = {}              # rad/s\n", num(jd.velocity));
         o += "\n[actuator]\n";
+        if mjcf {
+            o += "# The MJCF's position actuators set the gains of the joints they drive (kp, kv plus\n# the joint's damping, forcerange as the torque cap); [actuator.joints.NAME] overrides\n# them. These defaults serve the joints without one.\n";
+        }
         o += &format!(
             "# Position servos, stiffness = effort / {SERVO_SPAN} rad (the torque cap, each joint's effort,\n# is reached {SERVO_SPAN} rad off target), damping = {DAMPING_RATIO} s x stiffness.\n"
         );
@@ -698,7 +728,7 @@ impl HandProposal {
             "damping = {}            # N·m·s/rad\n",
             num(self.actuator.damping)
         );
-        for (j, ov) in &self.actuator.joints {
+        for (j, ov) in self.actuator.joints.iter().filter(|_| !mjcf) {
             let effort = self
                 .efforts
                 .iter()

@@ -19,6 +19,7 @@ mod inertia;
 pub mod init;
 pub mod kinematics;
 mod mesh;
+mod mjcf;
 mod urdf;
 
 pub use error::ModelError;
@@ -137,13 +138,24 @@ pub struct Pad {
     pub shape_indices: Vec<usize>,
 }
 
+/// The format of the robot file a hand was loaded from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ModelFormat {
+    /// A URDF (`<robot>`).
+    Urdf,
+    /// An MJCF (`<mujoco>`): its position actuators give the joints' servo gains.
+    Mjcf,
+}
+
 /// A hand ready for simulation: the reduced kinematic tree, actuators, pads and poses.
 #[derive(Clone, Debug)]
 pub struct HandModel {
     /// Robot name from the URDF.
     pub name: String,
-    /// The URDF file the model was built from.
+    /// The robot file (URDF or MJCF) the model was built from.
     pub urdf_path: PathBuf,
+    /// Whether that file is a URDF or an MJCF.
+    pub format: ModelFormat,
     /// Bodies in depth-first order; body 0 is the palm, body `j + 1` is moved by joint `j`.
     pub bodies: Vec<Body>,
     /// Actuated joints, in the order of the joint vector `q`.

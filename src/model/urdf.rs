@@ -29,13 +29,26 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
         path: path.to_path_buf(),
         source,
     })?;
-    check_finite_attributes(&text, path)?;
     let mut warnings = Vec::new();
-    let text = tolerate(&text, path, &mut warnings);
-    let robot = urdf_rs::read_from_string(&text).map_err(|e| ModelError::UrdfSyntax {
-        path: path.to_path_buf(),
-        msg: syntax_message(&text, &e.to_string()),
-    })?;
+    // An MJCF file arrives as the URDF robot it describes, with its actuators' gains.
+    let format = if super::mjcf::is_mjcf(&text) {
+        super::ModelFormat::Mjcf
+    } else {
+        super::ModelFormat::Urdf
+    };
+    let (robot, model_gains) = if format == super::ModelFormat::Mjcf {
+        let imported = super::mjcf::import(&text, path)?;
+        warnings.extend(imported.warnings);
+        (imported.robot, imported.gains)
+    } else {
+        check_finite_attributes(&text, path)?;
+        let text = tolerate(&text, path, &mut warnings);
+        let robot = urdf_rs::read_from_string(&text).map_err(|e| ModelError::UrdfSyntax {
+            path: path.to_path_buf(),
+            msg: syntax_message(&text, &e.to_string()),
+        })?;
+        (robot, BTreeMap::new())
+    };
     let tree = Tree::new(&robot, path)?;
     check_magnitudes(&robot, path)?;
     let no_collision: Vec<&str> = robot
@@ -524,17 +537,24 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
     let actuators = joints
         .iter()
         .map(|j| {
+            // hand.toml's per-joint values, else the model's own actuator (MJCF), else
+            // hand.toml's [actuator] defaults.
             let o = desc
                 .actuator
                 .joints
                 .get(&j.name)
                 .cloned()
                 .unwrap_or_default();
+            let m = model_gains.get(&j.name).cloned().unwrap_or_default();
             Actuator {
-                stiffness: o.stiffness.unwrap_or(desc.actuator.stiffness),
-                damping: o.damping.unwrap_or(desc.actuator.damping),
+                stiffness: o
+                    .stiffness
+                    .or(m.stiffness)
+                    .unwrap_or(desc.actuator.stiffness),
+                damping: o.damping.or(m.damping).unwrap_or(desc.actuator.damping),
                 max_torque: o
                     .max_torque
+                    .or(m.max_torque)
                     .or(desc.actuator.max_torque)
                     .unwrap_or(j.effort),
             }
@@ -647,6 +667,7 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
     Ok(HandModel {
         name: robot.name.clone(),
         urdf_path: path.to_path_buf(),
+        format,
         bodies,
         joints,
         actuators,
