@@ -1,6 +1,7 @@
 //! The grasp tools of issue 15: the Ferrari–Canny ε of three and four contacts (the exact
 //! six-dimensional hull of 24 and 32 cone-edge wrenches), and one grasp search (the Allegro's
-//! index, middle and thumb on the 6 cm sphere of `allegro.toml`).
+//! index, middle and thumb on the 6 cm sphere of `allegro.toml`); and `slip.toml` end to end
+//! with and without the per-tick ε (`scenario --quality`), to give its cost as a ratio.
 //!
 //! `cargo bench --bench grasp`
 
@@ -52,5 +53,22 @@ fn grasp_search(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, quality, grasp_search);
+fn quality_per_tick(c: &mut Criterion) {
+    use tactile_grasp::runner::Recording;
+    let sc = tactile_grasp::scenario::load(std::path::Path::new("scenarios/slip.toml")).unwrap();
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    let mut g = c.benchmark_group("slip_scenario");
+    g.sample_size(10);
+    for (name, record) in [
+        ("taxels", Recording::SCENARIO),
+        ("taxels_and_quality", Recording::ALL),
+    ] {
+        g.bench_function(name, |b| {
+            b.iter(|| tactile_grasp::scenario::execute_with(&sc, &stop, record).unwrap())
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, quality, grasp_search, quality_per_tick);
 criterion_main!(benches);

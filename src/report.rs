@@ -157,6 +157,13 @@ pub fn timeseries_csv(o: &TrialOutcome) -> String {
             s.push_str(&format!(",pad{p}_{c}"));
         }
     }
+    let quality = o
+        .ticks
+        .iter()
+        .any(|t| t.quality_estimated.is_some() || t.quality_true.is_some());
+    if quality {
+        s.push_str(",epsilon_est,epsilon_true");
+    }
     s.push('\n');
     for (k, t) in o.ticks.iter().enumerate() {
         s.push_str(&format!(
@@ -182,6 +189,14 @@ pub fn timeseries_csv(o: &TrialOutcome) -> String {
                 e.in_contact as u8,
                 e.slip as u8,
                 r.true_slip as u8
+            ));
+        }
+        if quality {
+            let f = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.6}"));
+            s.push_str(&format!(
+                ",{},{}",
+                f(t.quality_estimated),
+                f(t.quality_true)
             ));
         }
         s.push('\n');

@@ -619,3 +619,52 @@ fn a_squeeze_force_is_a_force_in_range_on_pads_the_hand_has() {
     let e = bad(&p);
     assert!(e.contains("not both"), "{e}");
 }
+
+/// Issue 15 part 6: `scenario --quality` adds each tick's ε (estimated and true contacts)
+/// to timeseries.csv; its last row is the end-of-trial figure summary.json reports, and
+/// every other column is the run without the flag, byte for byte.
+#[test]
+fn quality_per_tick_ends_at_the_trial_figure_and_changes_nothing_else() {
+    let dir = tmp();
+    let (plain, with) = (dir.join("plain"), dir.join("quality"));
+    for (out, extra) in [(&plain, None), (&with, Some("--quality"))] {
+        let mut args = vec!["scenario", "slip.toml", "--out", out.to_str().unwrap()];
+        args.extend(extra);
+        let (code, o, e) = tg(&args);
+        assert_eq!(code, 0, "{o}{e}");
+    }
+    let a = std::fs::read_to_string(plain.join("timeseries.csv")).unwrap();
+    let b = std::fs::read_to_string(with.join("timeseries.csv")).unwrap();
+    assert!(!a.lines().next().unwrap().contains("epsilon"));
+    assert!(
+        b.lines()
+            .next()
+            .unwrap()
+            .ends_with(",epsilon_est,epsilon_true")
+    );
+    assert_eq!(a.lines().count(), b.lines().count());
+    let mut last = (f64::NAN, f64::NAN);
+    for (la, lb) in a.lines().zip(b.lines()).skip(1) {
+        let (head, tail) = lb.rsplit_once(',').unwrap();
+        let (head, est) = head.rsplit_once(',').unwrap();
+        assert_eq!(la, head, "a recorded column changed");
+        let (est, tru): (f64, f64) = (est.parse().unwrap(), tail.parse().unwrap());
+        assert!(
+            (0.0..=1.0).contains(&est) && (0.0..=1.0).contains(&tru),
+            "{lb}"
+        );
+        last = (est, tru);
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(with.join("summary.json")).unwrap()).unwrap();
+    let q = &summary["outcome"]["grasp_quality"];
+    // The CSV keeps 6 decimals.
+    assert!(
+        (q["epsilon_estimated"].as_f64().unwrap() - last.0).abs() < 1e-6,
+        "{q} vs {last:?}"
+    );
+    assert!(
+        (q["epsilon_true"].as_f64().unwrap() - last.1).abs() < 1e-6,
+        "{q} vs {last:?}"
+    );
+}

@@ -177,7 +177,8 @@ pub(super) fn run_controller(path: &Path, spec: Scenario, hand: &HandModel) -> C
         spec,
         hand: hand.clone(),
     };
-    let run = crate::scenario::execute_catching(&sc);
+    // A trial reports scores only: no taxel or per-tick quality recording.
+    let run = crate::scenario::execute_catching_with(&sc, crate::runner::Recording::default());
     match run {
         Err(e) => ControllerResult {
             controller: name,

@@ -30,6 +30,32 @@ pub const RECOVERY_HOLD: f64 = 0.2;
 /// Rapier's friction clamp leaves a margin of rounding error.
 pub const RECOVERY_MARGIN: f64 = 0.01;
 
+/// What a trial keeps of every control tick besides its scores. A scenario run keeps the
+/// taxels ([`Recording::SCENARIO`]; `scenario --quality` adds the per-tick ε); a Monte
+/// Carlo trial keeps nothing (it reports scores only).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Recording {
+    /// The pressure readings, in [`TrialOutcome::taxels`] (`taxels.npy`).
+    pub taxels: bool,
+    /// The Ferrari–Canny ε of the estimated and of the true contacts, in
+    /// [`TickRecord::quality_estimated`] and [`TickRecord::quality_true`]
+    /// (`timeseries.csv`). Costs 1–3 ms a tick, 20–45 times the tick's own work.
+    pub quality: bool,
+}
+
+impl Recording {
+    /// What a scenario run keeps by default: the taxels.
+    pub const SCENARIO: Recording = Recording {
+        taxels: true,
+        quality: false,
+    };
+    /// Everything.
+    pub const ALL: Recording = Recording {
+        taxels: true,
+        quality: true,
+    };
+}
+
 /// Everything about a trial except the controller.
 #[derive(Clone, Debug)]
 pub struct TrialConfig {
@@ -51,9 +77,8 @@ pub struct TrialConfig {
     pub perturbations: Vec<Perturbation>,
     /// How the outcome is judged (held, lost, dropped; true slip).
     pub outcome: OutcomeConfig,
-    /// Keep every control tick's pressure readings in [`TrialOutcome::taxels`] (default
-    /// false).
-    pub record_taxels: bool,
+    /// What to keep of every control tick besides the scores (default nothing).
+    pub record: Recording,
     /// More objects in the world besides the grasped one (obstacles, a second object
     /// touching a pad); they are not scored (default none).
     pub extra_objects: Vec<crate::sim::ObjectSpec>,
@@ -71,7 +96,7 @@ impl Default for TrialConfig {
             duration: 2.0,
             perturbations: Vec::new(),
             outcome: OutcomeConfig::default(),
-            record_taxels: false,
+            record: Recording::default(),
             extra_objects: Vec::new(),
         }
     }

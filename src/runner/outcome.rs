@@ -26,6 +26,14 @@ pub struct TickRecord {
     pub status: ControlStatus,
     /// Wall time of the controller call, µs (not deterministic: never compared).
     pub control_us: f64,
+    /// With [`super::Recording::quality`]: the Ferrari–Canny ε (N per N, 8-edge cones) of
+    /// the tick's estimated contacts (centres of pressure and pad normals of the pads in
+    /// contact, torques about their centroid, μ the friction belief); `None` without a
+    /// contact or when not recorded.
+    pub quality_estimated: Option<f64>,
+    /// The same of the true pad contacts (torques about the object's centre of mass, their
+    /// own μ).
+    pub quality_true: Option<f64>,
 }
 
 /// What the `hold` command reports of a trial: the object's drop along gravity during the

@@ -206,7 +206,7 @@ impl<'a> Trial<'a> {
             final_slip: 0.0,
             gone: false,
             diverged,
-            taxels: if cfg.record_taxels {
+            taxels: if cfg.record.taxels {
                 Vec::with_capacity(n_ticks * pads * max_taxels)
             } else {
                 Vec::new()
@@ -395,7 +395,7 @@ impl<'a> Trial<'a> {
         } else {
             0.0
         };
-        if self.cfg.record_taxels {
+        if self.cfg.record.taxels {
             for r in self.tactile.readings() {
                 let p = r.pressure();
                 self.taxels.extend(p.iter().map(|v| *v as f32));
@@ -405,6 +405,11 @@ impl<'a> Trial<'a> {
         }
         self.tick_estimates.extend_from_slice(&self.mean);
         self.tick_errors.extend_from_slice(&self.errors);
+        let (quality_estimated, quality_true) = if self.cfg.record.quality {
+            (self.estimated_quality(&self.mean), self.true_quality())
+        } else {
+            (None, None)
+        };
         self.ticks.push(TickRecord {
             time,
             slip,
@@ -413,7 +418,36 @@ impl<'a> Trial<'a> {
             dq_norm: self.dq.iter().map(|v| v * v).sum::<f64>().sqrt(),
             status: out.status,
             control_us: control_s * 1e6,
+            quality_estimated,
+            quality_true,
         });
+    }
+
+    /// ε of the estimated contacts (centres of pressure and pad normals of the pads in
+    /// contact, about their centroid, μ the belief).
+    fn estimated_quality(&self, estimates: &[ContactEstimate]) -> Option<f64> {
+        let c: Vec<_> = estimates
+            .iter()
+            .filter(|e| e.in_contact)
+            .map(|e| (e.cop, e.normal))
+            .collect();
+        epsilon(&c, None, self.belief.mu)
+    }
+
+    /// ε of the true pad contacts, about the object's centre of mass, with their μ.
+    fn true_quality(&self) -> Option<f64> {
+        let touching: Vec<_> = self
+            .truth
+            .pads
+            .iter()
+            .filter(|t| t.in_contact && t.contact.normal_force > 0.0)
+            .collect();
+        let c: Vec<_> = touching
+            .iter()
+            .map(|t| (t.contact.point, t.contact.normal))
+            .collect();
+        let mu = touching.first().map_or(0.0, |t| t.contact.friction);
+        epsilon(&c, Some(self.world.object_com(self.obj)), mu)
     }
 
     /// Scores the trial.
@@ -450,27 +484,6 @@ impl<'a> Trial<'a> {
             .collect();
         let plan_error = (!errs.is_empty()).then(|| errs.iter().sum::<f64>() / errs.len() as f64);
         let quality = {
-            use crate::quality::{CONE_EDGES, Contact, grasp_quality};
-            // Contacts about a reference point: ε, or None without a contact.
-            let eps = |c: &[(nalgebra::Point3<f64>, Vector3<f64>)],
-                       about: Option<nalgebra::Point3<f64>>,
-                       mu: f64| {
-                if c.is_empty() {
-                    return None;
-                }
-                let centroid = nalgebra::Point3::from(
-                    c.iter().map(|(p, _)| p.coords).sum::<Vector3<f64>>() / c.len() as f64,
-                );
-                let o = about.unwrap_or(centroid);
-                let contacts: Vec<Contact> = c
-                    .iter()
-                    .map(|(p, n)| Contact {
-                        point: nalgebra::Point3::from(p - o),
-                        normal: *n,
-                    })
-                    .collect();
-                Some(grasp_quality(&contacts, mu, CONE_EDGES, None).epsilon)
-            };
             let planned: Vec<_> = self
                 .plan
                 .c_des
@@ -482,26 +495,10 @@ impl<'a> Trial<'a> {
                 .tick_estimates
                 .len()
                 .saturating_sub(self.hand.pads.len());
-            let estimated: Vec<_> = self.tick_estimates[last..]
-                .iter()
-                .filter(|e| e.in_contact)
-                .map(|e| (e.cop, e.normal))
-                .collect();
-            let touching: Vec<_> = self
-                .truth
-                .pads
-                .iter()
-                .filter(|t| t.in_contact && t.contact.normal_force > 0.0)
-                .collect();
-            let truth: Vec<_> = touching
-                .iter()
-                .map(|t| (t.contact.point, t.contact.normal))
-                .collect();
-            let mu_true = touching.first().map_or(0.0, |t| t.contact.friction);
             QualityFigures {
-                planned: eps(&planned, None, self.cfg.estimator.mu),
-                estimated: eps(&estimated, None, self.belief.mu),
-                truth: eps(&truth, Some(self.world.object_com(self.obj)), mu_true),
+                planned: epsilon(&planned, None, self.cfg.estimator.mu),
+                estimated: self.estimated_quality(&self.tick_estimates[last..]),
+                truth: self.true_quality(),
             }
         };
         let recovered = self
@@ -594,4 +591,29 @@ fn pad_origins(hand: &HandModel, world: &World) -> Vec<Vector3<f64>> {
                 .vector
         })
         .collect()
+}
+
+/// The Ferrari–Canny ε of contacts (points, unit inward normals) with friction `mu`,
+/// torques about `about` (default their centroid); `None` without a contact.
+fn epsilon(
+    c: &[(nalgebra::Point3<f64>, Vector3<f64>)],
+    about: Option<nalgebra::Point3<f64>>,
+    mu: f64,
+) -> Option<f64> {
+    use crate::quality::{CONE_EDGES, Contact, grasp_quality};
+    if c.is_empty() {
+        return None;
+    }
+    let centroid = nalgebra::Point3::from(
+        c.iter().map(|(p, _)| p.coords).sum::<Vector3<f64>>() / c.len() as f64,
+    );
+    let o = about.unwrap_or(centroid);
+    let contacts: Vec<Contact> = c
+        .iter()
+        .map(|(p, n)| Contact {
+            point: nalgebra::Point3::from(p - o),
+            normal: *n,
+        })
+        .collect();
+    Some(grasp_quality(&contacts, mu, CONE_EDGES, None).epsilon)
 }

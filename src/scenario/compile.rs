@@ -284,7 +284,7 @@ impl Scenario {
             duration: self.duration,
             perturbations: self.perturbations.clone(),
             outcome: Default::default(),
-            record_taxels: true,
+            record: crate::runner::Recording::SCENARIO,
             extra_objects,
         })
     }

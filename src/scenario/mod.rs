@@ -256,6 +256,16 @@ pub fn execute_until(
     sc: &LoadedScenario,
     stop: &std::sync::atomic::AtomicBool,
 ) -> Result<ScenarioRun, RunError> {
+    execute_with(sc, stop, crate::runner::Recording::SCENARIO)
+}
+
+/// [`execute_until`], keeping of every tick only what `record` asks for (a Monte Carlo
+/// trial keeps none of it).
+pub fn execute_with(
+    sc: &LoadedScenario,
+    stop: &std::sync::atomic::AtomicBool,
+    record: crate::runner::Recording,
+) -> Result<ScenarioRun, RunError> {
     let hand = &sc.hand;
     let setup_err = |source| RunError::Setup {
         path: sc.path.clone(),
@@ -268,7 +278,8 @@ pub fn execute_until(
         .controller
         .name
         .build(hand, &pitches, &sc.spec.controller.config());
-    let trial = sc.spec.trial(hand).map_err(setup_err)?;
+    let mut trial = sc.spec.trial(hand).map_err(setup_err)?;
+    trial.record = record;
     let outcome = crate::runner::run_trial_until(hand, &setup, &trial, ctl.as_mut(), stop)
         .map_err(|source| RunError::Sim {
             path: sc.path.clone(),
@@ -284,7 +295,19 @@ pub fn execute_until(
 /// [`execute`], with a panic inside the trial turned into an error carrying its message,
 /// so that one bad trial cannot take a batch down.
 pub fn execute_catching(sc: &LoadedScenario) -> Result<ScenarioRun, RunError> {
-    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| execute(sc))).unwrap_or_else(|p| {
+    execute_catching_with(sc, crate::runner::Recording::SCENARIO)
+}
+
+/// [`execute_catching`], keeping of every tick only what `record` asks for.
+pub fn execute_catching_with(
+    sc: &LoadedScenario,
+    record: crate::runner::Recording,
+) -> Result<ScenarioRun, RunError> {
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        execute_with(sc, &stop, record)
+    }))
+    .unwrap_or_else(|p| {
         let msg = p
             .downcast_ref::<&str>()
             .map(|s| s.to_string())

@@ -21,6 +21,12 @@ pub struct Args {
     /// Override the scenario's seed.
     #[arg(long, allow_hyphen_values = true, value_parser = crate::flags::seed)]
     seed: Option<u64>,
+    /// Also write the grasp quality of every control tick into timeseries.csv
+    /// (`epsilon_est`, `epsilon_true`: the Ferrari-Canny epsilon of the estimated and of
+    /// the true contacts). Each tick's two hulls cost 1-3 ms, so the run takes several
+    /// times longer.
+    #[arg(long)]
+    quality: bool,
 }
 
 pub fn run(a: Args) -> Result<bool, CliError> {
@@ -45,7 +51,12 @@ pub fn run(a: Args) -> Result<bool, CliError> {
         eprintln!("warning: {w}");
     }
     interrupt::install("scenario", "writing what has run");
-    let run = sc::execute_until(&loaded, &interrupt::STOP)?;
+    let record = if a.quality {
+        tactile_grasp::runner::Recording::ALL
+    } else {
+        tactile_grasp::runner::Recording::SCENARIO
+    };
+    let run = sc::execute_with(&loaded, &interrupt::STOP, record)?;
     let summary = tactile_grasp::report::summary(&path, &loaded.spec, &run.outcome, &run.checks);
     tactile_grasp::report::write_run(&dir, &summary, &run.outcome)?;
     let names: Vec<String> = loaded.hand.pads.iter().map(|p| p.name.clone()).collect();
