@@ -426,3 +426,50 @@ fn a_field_sampled_twice_or_a_controller_listed_twice_is_bad_input() {
         "{e}"
     );
 }
+
+/// Issue 16: a Monte Carlo trial simulates its closing phase once and starts every
+/// controller's main phase from a copy of the closed grasp. Each controller's outcome is
+/// the one its own full run gives, bit for bit: the same summary.json and timeseries.csv,
+/// with the taxels and the per-tick ε recorded (so the copied tactile streams and contact
+/// caches are checked too).
+#[test]
+fn controllers_sharing_one_closing_phase_match_their_own_runs_bit_for_bit() {
+    use tactile_grasp::refine::ControllerKind;
+    use tactile_grasp::runner::Recording;
+    use tactile_grasp::scenario::{execute_catching_with, execute_controllers, load};
+    let path = Path::new("scenarios/montecarlo/payload_slip.toml");
+    let sc = load(path).unwrap();
+    let controllers = [
+        ControllerKind::OpenLoop,
+        ControllerKind::Grip,
+        ControllerKind::Gradient,
+        ControllerKind::Qp,
+        ControllerKind::QpLesson,
+    ];
+    let shared = execute_controllers(&sc, &controllers, Recording::ALL);
+    assert_eq!(shared.len(), controllers.len());
+    for (c, run) in controllers.iter().zip(shared) {
+        let run = run.unwrap();
+        let mut own = load(path).unwrap();
+        own.spec.controller.name = *c;
+        let alone = execute_catching_with(&own, Recording::ALL).unwrap();
+        let text = |r: &tactile_grasp::scenario::ScenarioRun| {
+            let s = tactile_grasp::report::summary(path, &own.spec, &r.outcome, &r.checks);
+            (
+                s.to_string(),
+                tactile_grasp::report::timeseries_csv(&r.outcome),
+                r.outcome.taxels.clone(),
+            )
+        };
+        let (a, b) = (text(&run), text(&alone));
+        assert!(a.0 == b.0, "{c}: summary differs");
+        assert!(a.1 == b.1, "{c}: timeseries differs");
+        assert!(
+            a.2.iter()
+                .map(|v| v.to_bits())
+                .eq(b.2.iter().map(|v| v.to_bits())),
+            "{c}: taxels differ"
+        );
+        assert!(!a.2.is_empty());
+    }
+}

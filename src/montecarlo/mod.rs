@@ -19,7 +19,7 @@ pub mod stats;
 
 use crate::model::HandModel;
 use crate::refine::ControllerKind;
-use crate::scenario::{LoadedScenario, ParamSpec, Sampler, Scenario, ScenarioError};
+use crate::scenario::{LoadedScenario, ParamSpec, Sampler, ScenarioError};
 use crate::validate::FieldError;
 use serde::{Deserialize, Serialize};
 use stats::{Spread, Z95, mcnemar_exact, wilson};

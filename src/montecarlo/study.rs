@@ -156,10 +156,21 @@ impl Study {
             }
         };
         let hand = crate::scenario::hand_with_overrides(&self.hand, &spec);
-        for c in controllers {
-            let mut s = spec.clone();
-            s.controller.name = *c;
-            rec.results.push(run_controller(&self.path, s, &hand));
+        let starts = spec.perturbation_times();
+        let sc = LoadedScenario {
+            path: self.path.clone(),
+            spec,
+            hand,
+        };
+        // One closing phase for every controller (it does not involve them); a trial
+        // reports scores only: no taxel or per-tick quality recording.
+        let runs = crate::scenario::execute_controllers(
+            &sc,
+            controllers,
+            crate::runner::Recording::default(),
+        );
+        for (c, run) in controllers.iter().zip(runs) {
+            rec.results.push(controller_result(*c, &starts, run));
         }
         rec
     }
@@ -169,16 +180,12 @@ pub(super) fn fin(x: f64) -> Option<f64> {
     x.is_finite().then_some(x)
 }
 
-pub(super) fn run_controller(path: &Path, spec: Scenario, hand: &HandModel) -> ControllerResult {
-    let name = spec.controller.name;
-    let starts = spec.perturbation_times();
-    let sc = LoadedScenario {
-        path: path.to_path_buf(),
-        spec,
-        hand: hand.clone(),
-    };
-    // A trial reports scores only: no taxel or per-tick quality recording.
-    let run = crate::scenario::execute_catching_with(&sc, crate::runner::Recording::default());
+/// What one controller's run of a trial scores; `starts` are the perturbation times.
+pub(super) fn controller_result(
+    name: ControllerKind,
+    starts: &[f64],
+    run: Result<crate::scenario::ScenarioRun, crate::scenario::RunError>,
+) -> ControllerResult {
     match run {
         Err(e) => ControllerResult {
             controller: name,
@@ -220,7 +227,7 @@ pub(super) fn run_controller(path: &Path, spec: Scenario, hand: &HandModel) -> C
                     recovered_after: o
                         .margin_recovered_at
                         .iter()
-                        .zip(&starts)
+                        .zip(starts)
                         // To the microsecond: the step times carry float noise.
                         .map(|(r, t)| r.map(|r| ((r - t) * 1e6).round() / 1e6))
                         .collect(),

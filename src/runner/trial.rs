@@ -18,6 +18,19 @@ use std::collections::BTreeMap;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
+/// A trial's state at the end of its closing phase, before any controller acts: the world,
+/// the tactile layer (with its random streams), the perception and the joint positions.
+#[derive(Clone)]
+pub struct ClosedGrasp {
+    world: World,
+    obj: usize,
+    tactile: TactileSystem,
+    perception: Perception,
+    truth: GroundTruth,
+    q: Vec<f64>,
+    closed: super::closing::Closed,
+}
+
 /// A trial in its main phase, advanced one physics step at a time.
 ///
 /// [`Trial::start`] builds the world, closes the hand on the object (open loop), tares the
@@ -103,7 +116,20 @@ impl<'a> Trial<'a> {
         controller: &'a mut dyn Controller,
         stop: &AtomicBool,
     ) -> Result<Trial<'a>, SimError> {
-        let timeline = Timeline::new(&cfg.perturbations, hand).map_err(SimError::Config)?;
+        let closed = Self::close(hand, setup, cfg, stop)?;
+        Self::from_closed(hand, setup, cfg, controller, closed)
+    }
+
+    /// The closing phase alone (it does not involve the controller): the state a main
+    /// phase starts from. Clone it to run several controllers from the same closed grasp;
+    /// [`Trial::from_closed`] then continues exactly as [`Trial::start_until`] would.
+    pub fn close(
+        hand: &HandModel,
+        setup: &GraspSetup,
+        cfg: &TrialConfig,
+        stop: &AtomicBool,
+    ) -> Result<ClosedGrasp, SimError> {
+        Timeline::new(&cfg.perturbations, hand).map_err(SimError::Config)?;
         let mut tactile = TactileSystem::new(hand, &cfg.sensor, cfg.seed)
             .map_err(|e| SimError::Config(e.under("sensor")))?;
         cfg.estimator
@@ -132,6 +158,36 @@ impl<'a> Trial<'a> {
             &mut q,
             stop,
         )?;
+        Ok(ClosedGrasp {
+            world,
+            obj,
+            tactile,
+            perception,
+            truth,
+            q,
+            closed,
+        })
+    }
+
+    /// Starts the main phase from a closed grasp (see [`Trial::close`]).
+    pub fn from_closed(
+        hand: &'a HandModel,
+        setup: &GraspSetup,
+        cfg: &'a TrialConfig,
+        controller: &'a mut dyn Controller,
+        grasp: ClosedGrasp,
+    ) -> Result<Trial<'a>, SimError> {
+        let timeline = Timeline::new(&cfg.perturbations, hand).map_err(SimError::Config)?;
+        let ClosedGrasp {
+            world,
+            obj,
+            tactile,
+            perception,
+            truth,
+            q,
+            closed,
+        } = grasp;
+        let n = hand.num_joints();
         let (diverged, max_limit_violation) = (closed.diverged, closed.max_limit_violation);
         let dt = world.dt();
         let steps = |t: f64| (t / dt).round() as u64;
@@ -142,7 +198,7 @@ impl<'a> Trial<'a> {
             None
         };
         let plan = model_plan.unwrap_or_else(|| GraspPlan::from_estimates(perception.estimates()));
-        let down = nalgebra::Vector3::from(world_cfg.gravity)
+        let down = nalgebra::Vector3::from(cfg.world.gravity)
             .try_normalize(1e-12)
             .unwrap_or(-Vector3::z());
         let z0 = world.object_com(obj).coords.dot(&down);

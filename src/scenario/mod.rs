@@ -320,6 +320,90 @@ pub fn execute_catching_with(
     })
 }
 
+/// Runs a loaded scenario once per controller, all from one closing phase: the closing
+/// phase does not involve the controller, so it is simulated once and each controller's
+/// main phase starts from a copy of its end state. Each result is what
+/// [`execute_catching_with`] gives for the scenario with that controller, bit for bit
+/// (`tests/montecarlo.rs`); a panic is caught per controller. When the closing phase
+/// fails, each controller is run on its own, to report it as that would.
+pub fn execute_controllers(
+    sc: &LoadedScenario,
+    controllers: &[crate::refine::ControllerKind],
+    record: crate::runner::Recording,
+) -> Vec<Result<ScenarioRun, RunError>> {
+    let panicked = |p: Box<dyn std::any::Any + Send>| {
+        let msg = p
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| p.downcast_ref::<String>().cloned())
+            .unwrap_or_default();
+        RunError::Panicked {
+            path: sc.path.clone(),
+            message: crate::model::one_line(&msg),
+        }
+    };
+    let hand = &sc.hand;
+    let setup_err = |source| RunError::Setup {
+        path: sc.path.clone(),
+        source,
+    };
+    let sim_err = |source| RunError::Sim {
+        path: sc.path.clone(),
+        source,
+    };
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    let prepared = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        let setup = sc.spec.setup(hand).map_err(setup_err)?;
+        let mut trial = sc.spec.trial(hand).map_err(setup_err)?;
+        trial.record = record;
+        let closed = crate::runner::Trial::close(hand, &setup, &trial, &stop).map_err(sim_err)?;
+        Ok((setup, trial, closed))
+    }))
+    .unwrap_or_else(|p| Err(panicked(p)));
+    let Ok((setup, trial, closed)) = prepared else {
+        // The closing failed: each controller's own run reports it as it always has.
+        return controllers
+            .iter()
+            .map(|c| {
+                let mut one = LoadedScenario {
+                    path: sc.path.clone(),
+                    spec: sc.spec.clone(),
+                    hand: sc.hand.clone(),
+                };
+                one.spec.controller.name = *c;
+                execute_catching_with(&one, record)
+            })
+            .collect();
+    };
+    let pitches = crate::tactile::pad_pitches(hand);
+    controllers
+        .iter()
+        .map(|c| {
+            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                let mut spec = sc.spec.clone();
+                spec.controller.name = *c;
+                let mut ctl = spec
+                    .controller
+                    .name
+                    .build(hand, &pitches, &spec.controller.config());
+                let mut t = crate::runner::Trial::from_closed(
+                    hand,
+                    &setup,
+                    &trial,
+                    ctl.as_mut(),
+                    closed.clone(),
+                )
+                .map_err(sim_err)?;
+                while t.step().map_err(sim_err)? {}
+                let outcome = t.finish();
+                let checks = spec.expect.check(&outcome, &spec.perturbation_times());
+                Ok(ScenarioRun { outcome, checks })
+            }))
+            .unwrap_or_else(|p| Err(panicked(p)))
+        })
+        .collect()
+}
+
 /// The scenario files of a folder (`*.toml`, sorted), or the files given.
 pub fn collect(args: &[PathBuf]) -> Result<Vec<PathBuf>, ScenarioError> {
     let mut out = Vec::new();

@@ -126,7 +126,9 @@ pub(crate) struct PadSite {
     pub surface: crate::model::PadShape,
 }
 
-/// The simulated world.
+/// The simulated world. A clone continues exactly as the original would: every set, the
+/// broad and narrow phases (with their contact caches) and the islands are copied; only
+/// Rapier's pipelines, which hold workspace data alone, start afresh.
 pub struct World {
     pw: PhysicsWorld,
     hand: HandHandles,
@@ -155,4 +157,42 @@ fn mat_to_glam(m: &nalgebra::Matrix3<f64>) -> parry3d::math::Matrix {
         Vector::new(m[(0, 1)] as f32, m[(1, 1)] as f32, m[(2, 1)] as f32),
         Vector::new(m[(0, 2)] as f32, m[(1, 2)] as f32, m[(2, 2)] as f32),
     )
+}
+
+impl Clone for World {
+    fn clone(&self) -> Self {
+        let pw = &self.pw;
+        World {
+            pw: PhysicsWorld {
+                gravity: pw.gravity,
+                integration_parameters: pw.integration_parameters,
+                physics_pipeline: PhysicsPipeline::new(),
+                collision_pipeline: CollisionPipeline::new(),
+                islands: pw.islands.clone(),
+                broad_phase: pw.broad_phase.clone(),
+                narrow_phase: pw.narrow_phase.clone(),
+                bodies: pw.bodies.clone(),
+                colliders: pw.colliders.clone(),
+                impulse_joints: pw.impulse_joints.clone(),
+                multibody_joints: pw.multibody_joints.clone(),
+                soft_bodies: pw.soft_bodies.clone(),
+                ccd_solver: pw.ccd_solver.clone(),
+            },
+            hand: self.hand.clone(),
+            joint_kinds: self.joint_kinds.clone(),
+            lower: self.lower.clone(),
+            upper: self.upper.clone(),
+            gains: self.gains.clone(),
+            targets: self.targets.clone(),
+            hand_colliders: self.hand_colliders.clone(),
+            pads: self.pads.clone(),
+            objects: self.objects.clone(),
+            wrenches: self.wrenches.clone(),
+            ground: self.ground,
+            palm_target: self.palm_target,
+            time: self.time,
+            steps: self.steps,
+            diverged: self.diverged,
+        }
+    }
 }

@@ -23,7 +23,7 @@ pub fn pad_pitches(hand: &HandModel) -> Vec<f64> {
 }
 
 /// Synthesis plus one sensor per pad: the whole tactile layer of a trial.
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub struct TactileSystem {
     /// The synthesiser (pads, layouts).
     pub synth: Synthesizer,

@@ -143,7 +143,7 @@ enum Fault {
 }
 
 /// The sensor of one pad: its model, its random stream and its state.
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub struct PadSensor {
     model: SensorModel,
     rows: usize,
