@@ -360,6 +360,28 @@ pub fn qp_tick_us(
     }
 }
 
+/// Times the default controller's tick, the force-level `qp`
+/// ([`crate::refine::ForceQpController`]: FK, the grasp model, assembly and the Clarabel
+/// solve), on the [`QpFixture`], each call from a reset controller so that it refines;
+/// median µs and what the tick did.
+pub fn force_qp_tick_us(
+    hand: &HandModel,
+    world: &mut World,
+    samples: usize,
+) -> (f64, crate::refine::ControlStatus) {
+    use crate::refine::{Controller, ForceQpController};
+    let fx = QpFixture::new(hand, world);
+    let mut qp = ForceQpController::new(hand, &fx.pitches, &ControllerConfig::default());
+    let input = fx.input();
+    let mut delta = vec![0.0; fx.q.len()];
+    let status = qp.control(&input, &mut delta).status;
+    let us = time_us(samples, 20, || {
+        qp.reset();
+        black_box(qp.control(&input, &mut delta).cost);
+    });
+    (us, status)
+}
+
 /// Wraps the `qp` controller and keeps a copy of every QP it solves (for replaying a real
 /// trial's QPs against the solver alone).
 struct QpRecorder {

@@ -473,3 +473,14 @@ fn controllers_sharing_one_closing_phase_match_their_own_runs_bit_for_bit() {
         assert!(!a.2.is_empty());
     }
 }
+
+/// The Slurm script the README shows is the one CI submits (`scripts/slurm/study.sh`).
+#[test]
+fn the_readme_shows_the_slurm_script_ci_runs() {
+    let readme = std::fs::read_to_string("README.md").unwrap();
+    let script = std::fs::read_to_string("scripts/slurm/study.sh").unwrap();
+    assert!(
+        readme.contains(&format!("```sh\n{script}```")),
+        "README's Slurm block differs from scripts/slurm/study.sh"
+    );
+}

@@ -87,13 +87,23 @@ pub fn run(a: Args) -> Result<bool, CliError> {
     );
 
     println!("== control");
+    let (force_us, force_st) = tactile_grasp::bench::force_qp_tick_us(&four, &mut w4, samples);
+    row(
+        "qp tick (the default, force-level): FK + grasp model + solve",
+        force_us,
+        format!(
+            "{}; {:.1} µs per physics step at 100 Hz",
+            force_st.name(),
+            force_us / 10.0
+        ),
+    );
     let QpTickTiming {
         tick_us: qp_us,
         solve_us,
         status: st,
     } = qp_tick_us(&four, &mut w4, true, samples);
     row(
-        "QP tick: linearise + assemble + Clarabel solve (16 DOF)",
+        "qp-lesson tick: linearise + assemble + Clarabel solve (16 DOF)",
         qp_us,
         format!(
             "{}; {:.1} µs per physics step at 100 Hz",
@@ -107,7 +117,11 @@ pub fn run(a: Args) -> Result<bool, CliError> {
         format!("{:.0}% of the tick", 100.0 * solve_us / qp_us),
     );
     let qp_nb = qp_tick_us(&four, &mut w4, false, samples).tick_us;
-    row("QP tick without the balance band", qp_nb, String::new());
+    row(
+        "qp-lesson tick without the balance band",
+        qp_nb,
+        String::new(),
+    );
     let RecordedQps { qps, chains } = scenario_qps(scenario)?;
     let ReplayTiming {
         solve_us: replay,
@@ -115,7 +129,7 @@ pub fn run(a: Args) -> Result<bool, CliError> {
     } = qp_replay_us(&qps, &chains, if quick { 1 } else { 5 });
     row(
         &format!(
-            "Clarabel solve, the {} QPs of the default scenario",
+            "qp-lesson's Clarabel solve, its {} QPs of the default scenario",
             qps.len()
         ),
         replay,
