@@ -7,6 +7,7 @@ mod common;
 mod bad_input;
 mod cli;
 mod closed_loop;
+mod fidelity;
 mod first_grasp;
 mod friction_belief;
 mod grasp_search;
