@@ -390,8 +390,8 @@ struct QpRecorder {
 }
 
 impl crate::refine::Controller for QpRecorder {
-    fn kind(&self) -> ControllerKind {
-        ControllerKind::QpLesson
+    fn name(&self) -> &'static str {
+        ControllerKind::QpLesson.name()
     }
     fn rate_divisor(&self) -> usize {
         self.inner.rate_divisor()

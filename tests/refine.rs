@@ -392,7 +392,6 @@ fn controllers_are_selected_by_name_and_unknown_names_refused() {
             .parse::<ControllerKind>()
             .unwrap()
             .build(&hand, &[0.002; 4], &cfg);
-        assert_eq!(c.kind(), kind);
         assert_eq!(c.name(), kind.name());
         assert_eq!(c.rate_divisor(), 10);
     }

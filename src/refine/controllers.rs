@@ -357,8 +357,8 @@ impl OpenLoop {
 }
 
 impl Controller for OpenLoop {
-    fn kind(&self) -> ControllerKind {
-        ControllerKind::OpenLoop
+    fn name(&self) -> &'static str {
+        ControllerKind::OpenLoop.name()
     }
     fn rate_divisor(&self) -> usize {
         self.rate
@@ -392,8 +392,8 @@ impl GripController {
 }
 
 impl Controller for GripController {
-    fn kind(&self) -> ControllerKind {
-        ControllerKind::Grip
+    fn name(&self) -> &'static str {
+        ControllerKind::Grip.name()
     }
     fn rate_divisor(&self) -> usize {
         self.cfg.rate_divisor
@@ -480,8 +480,8 @@ impl GradientController {
 }
 
 impl Controller for GradientController {
-    fn kind(&self) -> ControllerKind {
-        ControllerKind::Gradient
+    fn name(&self) -> &'static str {
+        ControllerKind::Gradient.name()
     }
     fn rate_divisor(&self) -> usize {
         self.cfg.rate_divisor
@@ -614,8 +614,8 @@ impl QpController {
 }
 
 impl Controller for QpController {
-    fn kind(&self) -> ControllerKind {
-        ControllerKind::QpLesson
+    fn name(&self) -> &'static str {
+        ControllerKind::QpLesson.name()
     }
     fn rate_divisor(&self) -> usize {
         self.cfg.rate_divisor

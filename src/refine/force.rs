@@ -434,8 +434,8 @@ impl ForceQpController {
 }
 
 impl Controller for ForceQpController {
-    fn kind(&self) -> super::ControllerKind {
-        super::ControllerKind::Qp
+    fn name(&self) -> &'static str {
+        super::ControllerKind::Qp.name()
     }
     fn rate_divisor(&self) -> usize {
         self.cfg.rate_divisor

@@ -97,12 +97,10 @@ pub struct ControlOutput {
 
 /// The interface of every controller.
 pub trait Controller: Send {
-    /// Which controller it is.
-    fn kind(&self) -> ControllerKind;
-    /// Its name (`open-loop`, `grip`, `gradient`, `qp`, `qp-lesson`).
-    fn name(&self) -> &'static str {
-        self.kind().name()
-    }
+    /// Its name: the [`ControllerKind`]'s (`open-loop`, `grip`, `gradient`, `qp`,
+    /// `qp-lesson`), or another for a controller from outside the crate (the Python
+    /// module's is `python`).
+    fn name(&self) -> &'static str;
     /// Control rate as a divisor of the physics rate.
     fn rate_divisor(&self) -> usize;
     /// One control tick: writes the change of the joint targets into `delta` (one entry

@@ -259,6 +259,34 @@ pub fn execute_until(
     execute_with(sc, stop, crate::runner::Recording::SCENARIO)
 }
 
+/// Runs a loaded scenario with a controller from outside the crate (the scenario's own
+/// controller name is ignored; its controller settings are the caller's to apply).
+pub fn execute_controller(
+    sc: &LoadedScenario,
+    controller: &mut dyn crate::refine::Controller,
+    record: crate::runner::Recording,
+) -> Result<ScenarioRun, RunError> {
+    let hand = &sc.hand;
+    let setup_err = |source| RunError::Setup {
+        path: sc.path.clone(),
+        source,
+    };
+    let setup = sc.spec.setup(hand).map_err(setup_err)?;
+    let mut trial = sc.spec.trial(hand).map_err(setup_err)?;
+    trial.record = record;
+    let outcome = crate::runner::run_trial(hand, &setup, &trial, controller).map_err(|source| {
+        RunError::Sim {
+            path: sc.path.clone(),
+            source,
+        }
+    })?;
+    let checks = sc
+        .spec
+        .expect
+        .check(&outcome, &sc.spec.perturbation_times());
+    Ok(ScenarioRun { outcome, checks })
+}
+
 /// [`execute_until`], keeping of every tick only what `record` asks for (a Monte Carlo
 /// trial keeps none of it).
 pub fn execute_with(

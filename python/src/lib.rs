@@ -1,0 +1,546 @@
+//! `tactile_grasp._tactile_grasp`: the Rust side of the Python module. The package's
+//! `__init__.py` re-exports these functions with Python-friendly results (dicts from the
+//! JSON this side returns, numpy arrays for the series and the taxels).
+//!
+//! Every run releases the GIL. Errors are Python exceptions carrying the CLI's one-line
+//! message: `HandError` (a hand.toml, URDF or MJCF), `ScenarioError` (a scenario file),
+//! `StudyError` (a Monte Carlo study), `RunError` (a run that could not complete), all
+//! subclasses of `TactileGraspError` (itself a `ValueError`).
+
+use numpy::{IntoPyArray, PyArray1, PyArrayMethods};
+use pyo3::create_exception;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use std::path::{Path, PathBuf};
+use tactile_grasp::refine::ControllerKind;
+use tactile_grasp::runner::Recording;
+
+create_exception!(_tactile_grasp, TactileGraspError, PyValueError);
+create_exception!(_tactile_grasp, HandError, TactileGraspError);
+create_exception!(_tactile_grasp, ScenarioError, TactileGraspError);
+create_exception!(_tactile_grasp, StudyError, TactileGraspError);
+create_exception!(_tactile_grasp, RunError, TactileGraspError);
+
+fn scenario_err(e: impl std::fmt::Display) -> PyErr {
+    ScenarioError::new_err(e.to_string())
+}
+
+/// A controller by the name the CLI uses (`open-loop`, `grip`, `gradient`, `qp`,
+/// `qp-lesson`).
+fn controller_kind(name: &str) -> PyResult<ControllerKind> {
+    name.parse()
+        .map_err(|e: tactile_grasp::refine::UnknownController| {
+            ScenarioError::new_err(e.to_string())
+        })
+}
+
+/// Loads a hand (`hand.toml`): its name, format, joints, pads and the loader's warnings.
+#[pyfunction]
+fn load_hand(py: Python<'_>, path: PathBuf) -> PyResult<Py<PyAny>> {
+    let hand = py
+        .detach(|| tactile_grasp::model::HandModel::load(&path))
+        .map_err(|e| HandError::new_err(e.to_string()))?;
+    let d = PyDict::new(py);
+    d.set_item("name", &hand.name)?;
+    d.set_item(
+        "format",
+        match hand.format {
+            tactile_grasp::model::ModelFormat::Urdf => "urdf",
+            tactile_grasp::model::ModelFormat::Mjcf => "mjcf",
+        },
+    )?;
+    let joints = PyList::empty(py);
+    for (j, a) in hand.joints.iter().zip(&hand.actuators) {
+        let jd = PyDict::new(py);
+        jd.set_item("name", &j.name)?;
+        jd.set_item(
+            "kind",
+            match j.kind {
+                tactile_grasp::model::JointKind::Revolute => "revolute",
+                tactile_grasp::model::JointKind::Prismatic => "prismatic",
+            },
+        )?;
+        jd.set_item("lower", j.lower)?;
+        jd.set_item("upper", j.upper)?;
+        jd.set_item("stiffness", a.stiffness)?;
+        jd.set_item("damping", a.damping)?;
+        jd.set_item("max_torque", a.max_torque)?;
+        joints.append(jd)?;
+    }
+    d.set_item("joints", joints)?;
+    let pads = PyList::empty(py);
+    for p in &hand.pads {
+        let pd = PyDict::new(py);
+        pd.set_item("name", &p.name)?;
+        pd.set_item("link", &p.link)?;
+        pd.set_item("rows", p.taxels.rows)?;
+        pd.set_item("cols", p.taxels.cols)?;
+        pd.set_item("three_axis", p.taxels.three_axis)?;
+        pads.append(pd)?;
+    }
+    d.set_item("pads", pads)?;
+    d.set_item("poses", hand.poses.keys().cloned().collect::<Vec<_>>())?;
+    d.set_item("warnings", &hand.warnings)?;
+    Ok(d.into_any().unbind())
+}
+
+/// A controller written in Python: an object with a `control(obs) -> dq` method, called
+/// at the control rate with what a real controller may see (never the ground truth):
+///
+/// - `time`, `period` (s); `q`, `targets`, `lower`, `upper` (n joints, rad);
+/// - `lo`, `hi`: the tick's bounds on Δq (the joint limits on the targets, within the
+///   trust region), as the built-in controllers use them;
+/// - per pad (P): `in_contact`, `f_n` (N), `cop`, `normal`, `f_t` (P × 3, palm frame),
+///   `gamma` (N), `h`, `slip` (the tactile estimates, averaged over the period);
+/// - the local model at the measured q: `active` (planned and in contact), `jc`
+///   (P × 3 × n contact Jacobians at the centres of pressure), `cost`;
+/// - the plan: `c_des` (P × 3, NaN where a pad has none), `n_des`;
+/// - `config`: `trust_region`, `grip_step`, `trigger`, `rate_divisor`, `mu` (the prior).
+///
+/// It returns Δq (n finite values) for the joint targets. An exception, or a wrong or
+/// non-finite Δq, stops using it: the rest of the trial holds and the run raises.
+struct PyController {
+    obj: Py<PyAny>,
+    cfg: tactile_grasp::refine::ControllerConfig,
+    kin: tactile_grasp::model::Kinematics,
+    poses: tactile_grasp::model::LinkPoses,
+    model: tactile_grasp::refine::LocalModel,
+    pad_bodies: Vec<usize>,
+    pitches: Vec<f64>,
+    stiffness: Vec<f64>,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    mu: f64,
+    error: Option<PyErr>,
+    /// Wall time inside Python (the call, building the observation and reading Δq), s.
+    python_s: f64,
+    ticks: u64,
+}
+
+impl PyController {
+    fn new(
+        obj: Py<PyAny>,
+        hand: &tactile_grasp::model::HandModel,
+        cfg: tactile_grasp::refine::ControllerConfig,
+        mu: f64,
+    ) -> Self {
+        let pad_bodies: Vec<usize> = hand.pads.iter().map(|p| p.body).collect();
+        PyController {
+            obj,
+            kin: tactile_grasp::model::Kinematics::new(hand),
+            poses: Default::default(),
+            model: tactile_grasp::refine::LocalModel::new(pad_bodies.len(), hand.num_joints()),
+            pitches: tactile_grasp::tactile::pad_pitches(hand),
+            pad_bodies,
+            stiffness: hand.actuators.iter().map(|a| a.stiffness).collect(),
+            lower: hand.joints.iter().map(|j| j.lower).collect(),
+            upper: hand.joints.iter().map(|j| j.upper).collect(),
+            cfg,
+            mu,
+            error: None,
+            python_s: 0.0,
+            ticks: 0,
+        }
+    }
+
+    fn observe<'py>(
+        &self,
+        py: Python<'py>,
+        input: &tactile_grasp::refine::ControlInput,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        use numpy::PyArray2;
+        let n = input.q.len();
+        let pads = input.contacts.len();
+        let d = PyDict::new(py);
+        let v = |x: Vec<f64>| x.into_pyarray(py);
+        let m3 = |rows: Vec<[f64; 3]>| -> PyResult<Bound<'py, PyArray2<f64>>> {
+            let flat: Vec<f64> = rows.iter().flatten().copied().collect();
+            flat.into_pyarray(py).reshape([rows.len(), 3])
+        };
+        d.set_item("time", input.time)?;
+        d.set_item("period", input.period)?;
+        d.set_item("q", v(input.q.to_vec()))?;
+        d.set_item("targets", v(input.targets.to_vec()))?;
+        d.set_item("lower", v(self.lower.clone()))?;
+        d.set_item("upper", v(self.upper.clone()))?;
+        let tr = self.cfg.trust_region;
+        let lo: Vec<f64> = (0..n)
+            .map(|j| (self.lower[j] - input.targets[j]).max(-tr).min(0.0))
+            .collect();
+        let hi: Vec<f64> = (0..n)
+            .map(|j| (self.upper[j] - input.targets[j]).min(tr).max(0.0))
+            .collect();
+        d.set_item("lo", v(lo))?;
+        d.set_item("hi", v(hi))?;
+        let c = input.contacts;
+        d.set_item(
+            "in_contact",
+            c.iter().map(|e| e.in_contact).collect::<Vec<_>>(),
+        )?;
+        d.set_item("slip", c.iter().map(|e| e.slip).collect::<Vec<_>>())?;
+        d.set_item("f_n", v(c.iter().map(|e| e.f_n).collect()))?;
+        d.set_item("gamma", v(c.iter().map(|e| e.gamma).collect()))?;
+        d.set_item("h", v(c.iter().map(|e| e.h).collect()))?;
+        d.set_item("cop", m3(c.iter().map(|e| e.cop.coords.into()).collect())?)?;
+        d.set_item("normal", m3(c.iter().map(|e| e.normal.into()).collect())?)?;
+        d.set_item("f_t", m3(c.iter().map(|e| e.f_t.into()).collect())?)?;
+        d.set_item("active", self.model.active.clone())?;
+        let mut jc = Vec::with_capacity(pads * 3 * n);
+        for j in &self.model.jc {
+            for r in 0..3 {
+                for k in 0..n {
+                    jc.push(j[(r, k)]);
+                }
+            }
+        }
+        d.set_item("jc", jc.into_pyarray(py).reshape([pads, 3, n])?)?;
+        d.set_item("cost", self.model.cost)?;
+        d.set_item(
+            "c_des",
+            m3(input
+                .plan
+                .c_des
+                .iter()
+                .map(|c| c.map_or([f64::NAN; 3], |c| c.coords.into()))
+                .collect())?,
+        )?;
+        d.set_item(
+            "n_des",
+            m3(input.plan.n_des.iter().map(|n| (*n).into()).collect())?,
+        )?;
+        let cfg = PyDict::new(py);
+        cfg.set_item("trust_region", self.cfg.trust_region)?;
+        cfg.set_item("grip_step", self.cfg.grip_step)?;
+        cfg.set_item("trigger", self.cfg.trigger)?;
+        cfg.set_item("rate_divisor", self.cfg.rate_divisor)?;
+        cfg.set_item("mu", self.mu)?;
+        d.set_item("config", cfg)?;
+        Ok(d)
+    }
+}
+
+impl tactile_grasp::refine::Controller for PyController {
+    fn name(&self) -> &'static str {
+        "python"
+    }
+    fn rate_divisor(&self) -> usize {
+        self.cfg.rate_divisor
+    }
+    fn control(
+        &mut self,
+        input: &tactile_grasp::refine::ControlInput,
+        delta: &mut [f64],
+    ) -> tactile_grasp::refine::ControlOutput {
+        use tactile_grasp::refine::{ControlOutput, ControlStatus};
+        delta.fill(0.0);
+        let hold = ControlOutput {
+            status: ControlStatus::Hold,
+            cost: 0.0,
+        };
+        if self.error.is_some() || !input.q.iter().all(|v| v.is_finite()) {
+            return hold;
+        }
+        self.kin.forward(input.q, &mut self.poses);
+        self.model.update(
+            &self.kin,
+            &self.poses,
+            &self.pad_bodies,
+            &self.pitches,
+            &self.stiffness,
+            input.contacts,
+            input.plan,
+            &self.cfg.cost,
+        );
+        let t = std::time::Instant::now();
+        let dq: PyResult<Vec<f64>> = Python::attach(|py| {
+            let obs = self.observe(py, input)?;
+            let out = self.obj.call_method1(py, "control", (obs,))?;
+            let dq: Vec<f64> = out.extract(py)?;
+            if dq.len() != delta.len() || !dq.iter().all(|v| v.is_finite()) {
+                return Err(RunError::new_err(format!(
+                    "the Python controller returned {} values{} (expected {} finite joint-target changes)",
+                    dq.len(),
+                    if dq.iter().all(|v| v.is_finite()) {
+                        ""
+                    } else {
+                        ", not all finite"
+                    },
+                    delta.len()
+                )));
+            }
+            Ok(dq)
+        });
+        self.python_s += t.elapsed().as_secs_f64();
+        self.ticks += 1;
+        let cost = if self.model.cost.is_finite() {
+            self.model.cost
+        } else {
+            0.0
+        };
+        match dq {
+            Ok(dq) => {
+                delta.copy_from_slice(&dq);
+                ControlOutput {
+                    status: if dq.iter().any(|v| *v != 0.0) {
+                        ControlStatus::Step
+                    } else {
+                        ControlStatus::Hold
+                    },
+                    cost,
+                }
+            }
+            Err(e) => {
+                self.error = Some(e);
+                hold
+            }
+        }
+    }
+    fn reset(&mut self) {}
+}
+
+/// Checks a scenario and every asset it names without running it (as `tactile-grasp
+/// validate`); returns the loaders' warnings.
+#[pyfunction]
+fn validate(py: Python<'_>, path: PathBuf) -> PyResult<Vec<String>> {
+    py.detach(|| {
+        let sc = tactile_grasp::scenario::load(&path).map_err(scenario_err)?;
+        let text = std::fs::read_to_string(&path).unwrap_or_default();
+        let located = |e: tactile_grasp::validate::FieldError| {
+            scenario_err(tactile_grasp::scenario::ScenarioError::field(
+                &path, &text, e,
+            ))
+        };
+        sc.spec.setup(&sc.hand).map_err(located)?;
+        sc.spec.trial(&sc.hand).map_err(located)?;
+        Ok(sc.hand.warnings.clone())
+    })
+}
+
+/// Runs one scenario (as `tactile-grasp scenario`). Returns a dict: `summary` (the JSON
+/// text of summary.json), `passed`, `timeseries` (column name → numpy array; `status` a
+/// list of names), `taxels` (float32, ticks × pads × taxels, Pa, NaN-padded), `pads`
+/// (name, rows, cols per pad). With `out`, also writes the run directory the CLI writes.
+#[pyfunction]
+#[pyo3(signature = (path, controller=None, seed=None, quality=false, out=None))]
+fn run_scenario(
+    py: Python<'_>,
+    path: PathBuf,
+    controller: Option<Bound<'_, PyAny>>,
+    seed: Option<u64>,
+    quality: bool,
+    out: Option<PathBuf>,
+) -> PyResult<Py<PyAny>> {
+    // A name picks a built-in controller; an object with `control` is a Python one.
+    let (kind, python) = match &controller {
+        None => (None, None),
+        Some(c) => match c.extract::<String>() {
+            Ok(name) => (Some(controller_kind(&name)?), None),
+            Err(_) if c.hasattr("control")? => (None, Some(c.clone().unbind())),
+            Err(_) => {
+                return Err(ScenarioError::new_err(
+                    "controller: expected a controller name or an object with a control(obs) method",
+                ));
+            }
+        },
+    };
+    let (summary, run, csv, pads, python_s, python_ticks) = py.detach(|| -> PyResult<_> {
+        let mut sc = tactile_grasp::scenario::load(&path).map_err(scenario_err)?;
+        if let Some(c) = kind {
+            sc.spec.controller.name = c;
+        }
+        if let Some(s) = seed {
+            sc.spec.seed = s;
+        }
+        let record = if quality {
+            Recording::ALL
+        } else {
+            Recording::SCENARIO
+        };
+        let stop = std::sync::atomic::AtomicBool::new(false);
+        let (run, python_s, python_ticks) = match python {
+            None => (
+                tactile_grasp::scenario::execute_with(&sc, &stop, record)
+                    .map_err(|e| RunError::new_err(e.to_string()))?,
+                0.0,
+                0,
+            ),
+            Some(obj) => {
+                let cfg = sc.spec.controller.config();
+                let mut ctl =
+                    PyController::new(obj, &sc.hand, cfg, sc.spec.controller.mu.unwrap_or(0.8));
+                let run = tactile_grasp::scenario::execute_controller(&sc, &mut ctl, record)
+                    .map_err(|e| RunError::new_err(e.to_string()))?;
+                if let Some(e) = ctl.error.take() {
+                    return Err(e);
+                }
+                (run, ctl.python_s, ctl.ticks)
+            }
+        };
+        let summary = tactile_grasp::report::summary(&path, &sc.spec, &run.outcome, &run.checks);
+        if let Some(dir) = &out {
+            write_dir(dir, &summary, &run, &sc)?;
+        }
+        let csv = tactile_grasp::report::timeseries_csv(&run.outcome);
+        let pads: Vec<(String, usize, usize)> = sc
+            .hand
+            .pads
+            .iter()
+            .map(|p| (p.name.clone(), p.taxels.rows, p.taxels.cols))
+            .collect();
+        Ok((summary.to_string(), run, csv, pads, python_s, python_ticks))
+    })?;
+    let d = PyDict::new(py);
+    d.set_item("summary", summary)?;
+    d.set_item("passed", run.passed())?;
+    d.set_item("timeseries", columns(py, &csv)?)?;
+    let (n_pads, n_taxels) = run.outcome.taxel_shape;
+    let ticks = run
+        .outcome
+        .taxels
+        .len()
+        .checked_div(n_pads * n_taxels)
+        .unwrap_or(0);
+    let taxels = run.outcome.taxels.clone().into_pyarray(py);
+    d.set_item("taxels", taxels.reshape([ticks, n_pads, n_taxels])?)?;
+    d.set_item("pads", pads)?;
+    d.set_item("python_s", python_s)?;
+    d.set_item("python_ticks", python_ticks)?;
+    Ok(d.into_any().unbind())
+}
+
+fn write_dir(
+    dir: &Path,
+    summary: &serde_json::Value,
+    run: &tactile_grasp::scenario::ScenarioRun,
+    sc: &tactile_grasp::scenario::LoadedScenario,
+) -> PyResult<()> {
+    let io = |e: tactile_grasp::report::ReportError| RunError::new_err(e.to_string());
+    tactile_grasp::report::prepare_dir(dir).map_err(io)?;
+    tactile_grasp::report::write_run(dir, summary, &run.outcome).map_err(io)?;
+    let names: Vec<String> = sc.hand.pads.iter().map(|p| p.name.clone()).collect();
+    tactile_grasp::plots::write_plots(dir, &run.outcome, &names, &sc.spec.perturbation_times())
+        .map_err(|e| RunError::new_err(format!("{}: {e}", dir.display())))?;
+    Ok(())
+}
+
+/// timeseries.csv as columns: numbers as float64 arrays, `status` as a list of names.
+fn columns<'py>(py: Python<'py>, csv: &str) -> PyResult<Bound<'py, PyDict>> {
+    let mut lines = csv.lines();
+    let head: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let mut num: Vec<Vec<f64>> = vec![Vec::new(); head.len()];
+    let mut text: Vec<String> = Vec::new();
+    let status = head.iter().position(|h| *h == "status");
+    for l in lines {
+        for (k, v) in l.split(',').enumerate() {
+            if Some(k) == status {
+                text.push(v.to_string());
+            } else if k < num.len() {
+                num[k].push(v.parse().unwrap_or(f64::NAN));
+            }
+        }
+    }
+    let d = PyDict::new(py);
+    for (k, h) in head.iter().enumerate() {
+        if Some(k) == status {
+            d.set_item(*h, text.clone())?;
+        } else {
+            let a: Bound<'py, PyArray1<f64>> = std::mem::take(&mut num[k]).into_pyarray(py);
+            d.set_item(*h, a)?;
+        }
+    }
+    Ok(d)
+}
+
+/// Runs a Monte Carlo study (as `tactile-grasp montecarlo`) into `out` (default: a
+/// fresh temporary folder) and returns (summary.json text, trials.jsonl text, the folder).
+#[pyfunction]
+#[pyo3(signature = (path, trials=None, seed=None, jobs=None, controllers=None, out=None))]
+fn montecarlo(
+    py: Python<'_>,
+    path: PathBuf,
+    trials: Option<u64>,
+    seed: Option<u64>,
+    jobs: Option<usize>,
+    controllers: Option<Vec<String>>,
+    out: Option<PathBuf>,
+) -> PyResult<(String, String, String)> {
+    use tactile_grasp::montecarlo::{Progress, RunOptions, Study};
+    let controllers = controllers
+        .map(|v| {
+            v.iter()
+                .map(|c| controller_kind(c))
+                .collect::<PyResult<Vec<_>>>()
+        })
+        .transpose()?;
+    py.detach(|| {
+        let study = Study::load(&path).map_err(|e| StudyError::new_err(e.to_string()))?;
+        let mc = &study.sampler.spec;
+        let controllers = controllers.unwrap_or_else(|| mc.controllers.clone());
+        tactile_grasp::validate::distinct(&controllers, "controllers")
+            .map_err(|e| StudyError::new_err(format!("controllers: {}", e.message)))?;
+        if trials == Some(0) {
+            return Err(StudyError::new_err("trials: expected at least 1"));
+        }
+        if jobs == Some(0) {
+            return Err(StudyError::new_err("jobs: expected at least 1"));
+        }
+        let out = match out {
+            Some(o) => o,
+            None => unique_temp_dir()?,
+        };
+        let opts = RunOptions {
+            trials: trials.unwrap_or(mc.trials as u64),
+            seed: seed.unwrap_or(mc.seed),
+            jobs: jobs
+                .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+            controllers,
+            out: out.clone(),
+            resume: false,
+            shard: None,
+            progress: Progress::Quiet,
+        };
+        let stop = std::sync::atomic::AtomicBool::new(false);
+        tactile_grasp::montecarlo::run(&study, &opts, &stop)
+            .map_err(|e| StudyError::new_err(e.to_string()))?;
+        let read = |f: &str| {
+            std::fs::read_to_string(out.join(f))
+                .map_err(|e| RunError::new_err(format!("{}: {e}", out.join(f).display())))
+        };
+        Ok((
+            read("summary.json")?,
+            read("trials.jsonl")?,
+            out.display().to_string(),
+        ))
+    })
+}
+
+fn unique_temp_dir() -> PyResult<PathBuf> {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    static N: AtomicUsize = AtomicUsize::new(0);
+    let d = std::env::temp_dir().join(format!(
+        "tactile-grasp-mc-{}-{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::SeqCst)
+    ));
+    if d.exists() {
+        std::fs::remove_dir_all(&d).map_err(|e| RunError::new_err(e.to_string()))?;
+    }
+    Ok(d)
+}
+
+#[pymodule]
+fn _tactile_grasp(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(load_hand, m)?)?;
+    m.add_function(wrap_pyfunction!(validate, m)?)?;
+    m.add_function(wrap_pyfunction!(run_scenario, m)?)?;
+    m.add_function(wrap_pyfunction!(montecarlo, m)?)?;
+    let py = m.py();
+    m.add("TactileGraspError", py.get_type::<TactileGraspError>())?;
+    m.add("HandError", py.get_type::<HandError>())?;
+    m.add("ScenarioError", py.get_type::<ScenarioError>())?;
+    m.add("StudyError", py.get_type::<StudyError>())?;
+    m.add("RunError", py.get_type::<RunError>())?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

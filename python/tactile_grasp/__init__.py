@@ -1,0 +1,133 @@
+"""tactile-grasp from Python: run scenarios and Monte Carlo studies of tactile grasp
+refinement, with the outcome, checks, time series and taxel maps as Python values.
+
+    import tactile_grasp as tg
+    r = tg.run_scenario("scenarios/slip.toml")
+    r.passed, r.outcome["result"], r.timeseries["slip_mm"].max(), r.taxels.shape
+
+Every run releases the GIL. Bad input raises a subclass of ``TactileGraspError`` (a
+``ValueError``) whose message is the CLI's one-line error: ``HandError``,
+``ScenarioError``, ``StudyError``, ``RunError``.
+"""
+import json
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import _tactile_grasp as _native
+from ._tactile_grasp import (
+    HandError,
+    RunError,
+    ScenarioError,
+    StudyError,
+    TactileGraspError,
+    __version__,
+)
+
+__all__ = [
+    "run_scenario",
+    "montecarlo",
+    "load_hand",
+    "validate",
+    "ScenarioResult",
+    "TactileGraspError",
+    "HandError",
+    "ScenarioError",
+    "StudyError",
+    "RunError",
+    "__version__",
+]
+
+
+def _path(p):
+    return os.fspath(p)
+
+
+@dataclass
+class ScenarioResult:
+    """One scenario run.
+
+    summary: summary.json as a dict (``outcome``, ``checks``, ``estimation``, ...).
+    passed: whether every expectation held.
+    timeseries: timeseries.csv by column: float64 arrays (``time_s``, ``slip_mm``,
+        ``pad0_fn_est_n``, ...), ``status`` a list of the controller's tick statuses.
+    taxels: the sensed pressure maps, float32, Pa: ticks x pads x rows x cols when every
+        pad has the same grid, else ticks x pads x taxels (NaN-padded).
+    pads: (name, rows, cols) of each pad.
+    """
+
+    summary: dict
+    passed: bool
+    timeseries: dict
+    taxels: np.ndarray
+    pads: list = field(default_factory=list)
+
+    @property
+    def outcome(self):
+        """summary["outcome"]: result, held, displacement, margins, slip scores, ..."""
+        return self.summary["outcome"]
+
+    @property
+    def checks(self):
+        """summary["checks"]: each expectation with what was expected and measured."""
+        return self.summary["checks"]
+
+
+def run_scenario(path, controller=None, seed=None, quality=False, out=None):
+    """Runs the scenario file at ``path`` (as ``tactile-grasp scenario``).
+
+    controller: override the scenario's (``"open-loop"``, ``"grip"``, ``"gradient"``,
+        ``"qp"``, ``"qp-lesson"``); seed: override its seed; quality: also record the
+        per-tick Ferrari-Canny epsilon (``epsilon_est``, ``epsilon_true`` columns; several
+        times slower); out: also write the run directory the CLI writes.
+    """
+    d = _native.run_scenario(
+        _path(path), controller, seed, quality, None if out is None else _path(out)
+    )
+    taxels = d["taxels"]
+    pads = d["pads"]
+    grids = {(r, c) for _, r, c in pads}
+    if len(grids) == 1 and taxels.size:
+        (r, c), = grids
+        taxels = taxels.reshape(taxels.shape[0], taxels.shape[1], r, c)
+    return ScenarioResult(
+        summary=json.loads(d["summary"]),
+        passed=d["passed"],
+        timeseries=d["timeseries"],
+        taxels=taxels,
+        pads=pads,
+    )
+
+
+def montecarlo(path, trials=None, seed=None, jobs=None, controllers=None, out=None):
+    """Runs a Monte Carlo study (as ``tactile-grasp montecarlo``; ``jobs`` threads, default
+    one per core) into ``out`` (default a fresh temporary folder). Returns a dict:
+    ``summary`` (summary.json), ``trials`` (the records of trials.jsonl, one dict per
+    trial with every controller's result) and ``folder``.
+    """
+    summary, trials_jsonl, folder = _native.montecarlo(
+        _path(path),
+        trials,
+        seed,
+        jobs,
+        None if controllers is None else list(controllers),
+        None if out is None else _path(out),
+    )
+    return {
+        "summary": json.loads(summary),
+        "trials": [json.loads(l) for l in trials_jsonl.splitlines() if l.strip()],
+        "folder": folder,
+    }
+
+
+def load_hand(path):
+    """Loads a hand description (hand.toml with its URDF or MJCF): name, format, joints
+    (name, kind, limits, servo gains), pads (name, link, taxel grid), poses, warnings."""
+    return _native.load_hand(_path(path))
+
+
+def validate(path):
+    """Checks a scenario file and every asset it names without running it; returns the
+    loaders' warnings, raises ScenarioError or HandError with the CLI's message."""
+    return _native.validate(_path(path))
