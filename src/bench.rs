@@ -309,6 +309,7 @@ impl QpFixture {
             targets: &self.targets,
             contacts: &self.contacts,
             plan: &self.plan,
+            readings: &[],
         }
     }
 }

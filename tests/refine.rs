@@ -299,6 +299,7 @@ fn non_finite_inputs_and_singular_jacobians_give_a_counted_fallback_and_a_finite
                 period: 0.01,
                 contacts: &est,
                 plan: &plan,
+                readings: &[],
             },
             &mut delta,
         );
@@ -322,6 +323,7 @@ fn non_finite_inputs_and_singular_jacobians_give_a_counted_fallback_and_a_finite
                 period: 0.01,
                 contacts: &bad,
                 plan: &plan,
+                readings: &[],
             },
             &mut delta,
         );
@@ -338,6 +340,7 @@ fn non_finite_inputs_and_singular_jacobians_give_a_counted_fallback_and_a_finite
             period: 0.01,
             contacts: &est,
             plan: &plan,
+            readings: &[],
         },
         &mut delta,
     );

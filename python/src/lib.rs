@@ -102,16 +102,7 @@ fn load_hand(py: Python<'_>, path: PathBuf) -> PyResult<Py<PyAny>> {
 /// non-finite Δq, stops using it: the rest of the trial holds and the run raises.
 struct PyController {
     obj: Py<PyAny>,
-    cfg: tactile_grasp::refine::ControllerConfig,
-    kin: tactile_grasp::model::Kinematics,
-    poses: tactile_grasp::model::LinkPoses,
-    model: tactile_grasp::refine::LocalModel,
-    pad_bodies: Vec<usize>,
-    pitches: Vec<f64>,
-    stiffness: Vec<f64>,
-    lower: Vec<f64>,
-    upper: Vec<f64>,
-    mu: f64,
+    observer: Observer,
     error: Option<PyErr>,
     /// Wall time inside Python (the call, building the observation and reading Δq), s.
     python_s: f64,
@@ -125,9 +116,73 @@ impl PyController {
         cfg: tactile_grasp::refine::ControllerConfig,
         mu: f64,
     ) -> Self {
-        let pad_bodies: Vec<usize> = hand.pads.iter().map(|p| p.body).collect();
         PyController {
             obj,
+            observer: Observer::new(hand, cfg, mu),
+            error: None,
+            python_s: 0.0,
+            ticks: 0,
+        }
+    }
+}
+
+/// What a controller may see at a tick, gathered without the GIL (see [`PyController`]).
+#[derive(Clone, Debug, Default)]
+struct ObsData {
+    time: f64,
+    period: f64,
+    q: Vec<f64>,
+    targets: Vec<f64>,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+    in_contact: Vec<bool>,
+    slip: Vec<bool>,
+    f_n: Vec<f64>,
+    gamma: Vec<f64>,
+    h: Vec<f64>,
+    cop: Vec<[f64; 3]>,
+    normal: Vec<[f64; 3]>,
+    f_t: Vec<[f64; 3]>,
+    active: Vec<bool>,
+    /// pads × 3 × n, row-major.
+    jc: Vec<f64>,
+    cost: f64,
+    c_des: Vec<[f64; 3]>,
+    n_des: Vec<[f64; 3]>,
+    /// pads × taxels (the largest pad's count; NaN-padded), Pa.
+    taxels: Vec<f32>,
+    max_taxels: usize,
+    trust_region: f64,
+    grip_step: f64,
+    trigger: f64,
+    rate_divisor: usize,
+    mu: f64,
+}
+
+/// The hand's model of a tick: forward kinematics and the local model at the measured q.
+struct Observer {
+    cfg: tactile_grasp::refine::ControllerConfig,
+    kin: tactile_grasp::model::Kinematics,
+    poses: tactile_grasp::model::LinkPoses,
+    model: tactile_grasp::refine::LocalModel,
+    pad_bodies: Vec<usize>,
+    pitches: Vec<f64>,
+    stiffness: Vec<f64>,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    mu: f64,
+}
+
+impl Observer {
+    fn new(
+        hand: &tactile_grasp::model::HandModel,
+        cfg: tactile_grasp::refine::ControllerConfig,
+        mu: f64,
+    ) -> Self {
+        let pad_bodies: Vec<usize> = hand.pads.iter().map(|p| p.body).collect();
+        Observer {
             kin: tactile_grasp::model::Kinematics::new(hand),
             poses: Default::default(),
             model: tactile_grasp::refine::LocalModel::new(pad_bodies.len(), hand.num_joints()),
@@ -138,108 +193,13 @@ impl PyController {
             upper: hand.joints.iter().map(|j| j.upper).collect(),
             cfg,
             mu,
-            error: None,
-            python_s: 0.0,
-            ticks: 0,
         }
     }
 
-    fn observe<'py>(
-        &self,
-        py: Python<'py>,
-        input: &tactile_grasp::refine::ControlInput,
-    ) -> PyResult<Bound<'py, PyDict>> {
-        use numpy::PyArray2;
-        let n = input.q.len();
-        let pads = input.contacts.len();
-        let d = PyDict::new(py);
-        let v = |x: Vec<f64>| x.into_pyarray(py);
-        let m3 = |rows: Vec<[f64; 3]>| -> PyResult<Bound<'py, PyArray2<f64>>> {
-            let flat: Vec<f64> = rows.iter().flatten().copied().collect();
-            flat.into_pyarray(py).reshape([rows.len(), 3])
-        };
-        d.set_item("time", input.time)?;
-        d.set_item("period", input.period)?;
-        d.set_item("q", v(input.q.to_vec()))?;
-        d.set_item("targets", v(input.targets.to_vec()))?;
-        d.set_item("lower", v(self.lower.clone()))?;
-        d.set_item("upper", v(self.upper.clone()))?;
-        let tr = self.cfg.trust_region;
-        let lo: Vec<f64> = (0..n)
-            .map(|j| (self.lower[j] - input.targets[j]).max(-tr).min(0.0))
-            .collect();
-        let hi: Vec<f64> = (0..n)
-            .map(|j| (self.upper[j] - input.targets[j]).min(tr).max(0.0))
-            .collect();
-        d.set_item("lo", v(lo))?;
-        d.set_item("hi", v(hi))?;
-        let c = input.contacts;
-        d.set_item(
-            "in_contact",
-            c.iter().map(|e| e.in_contact).collect::<Vec<_>>(),
-        )?;
-        d.set_item("slip", c.iter().map(|e| e.slip).collect::<Vec<_>>())?;
-        d.set_item("f_n", v(c.iter().map(|e| e.f_n).collect()))?;
-        d.set_item("gamma", v(c.iter().map(|e| e.gamma).collect()))?;
-        d.set_item("h", v(c.iter().map(|e| e.h).collect()))?;
-        d.set_item("cop", m3(c.iter().map(|e| e.cop.coords.into()).collect())?)?;
-        d.set_item("normal", m3(c.iter().map(|e| e.normal.into()).collect())?)?;
-        d.set_item("f_t", m3(c.iter().map(|e| e.f_t.into()).collect())?)?;
-        d.set_item("active", self.model.active.clone())?;
-        let mut jc = Vec::with_capacity(pads * 3 * n);
-        for j in &self.model.jc {
-            for r in 0..3 {
-                for k in 0..n {
-                    jc.push(j[(r, k)]);
-                }
-            }
-        }
-        d.set_item("jc", jc.into_pyarray(py).reshape([pads, 3, n])?)?;
-        d.set_item("cost", self.model.cost)?;
-        d.set_item(
-            "c_des",
-            m3(input
-                .plan
-                .c_des
-                .iter()
-                .map(|c| c.map_or([f64::NAN; 3], |c| c.coords.into()))
-                .collect())?,
-        )?;
-        d.set_item(
-            "n_des",
-            m3(input.plan.n_des.iter().map(|n| (*n).into()).collect())?,
-        )?;
-        let cfg = PyDict::new(py);
-        cfg.set_item("trust_region", self.cfg.trust_region)?;
-        cfg.set_item("grip_step", self.cfg.grip_step)?;
-        cfg.set_item("trigger", self.cfg.trigger)?;
-        cfg.set_item("rate_divisor", self.cfg.rate_divisor)?;
-        cfg.set_item("mu", self.mu)?;
-        d.set_item("config", cfg)?;
-        Ok(d)
-    }
-}
-
-impl tactile_grasp::refine::Controller for PyController {
-    fn name(&self) -> &'static str {
-        "python"
-    }
-    fn rate_divisor(&self) -> usize {
-        self.cfg.rate_divisor
-    }
-    fn control(
-        &mut self,
-        input: &tactile_grasp::refine::ControlInput,
-        delta: &mut [f64],
-    ) -> tactile_grasp::refine::ControlOutput {
-        use tactile_grasp::refine::{ControlOutput, ControlStatus};
-        delta.fill(0.0);
-        let hold = ControlOutput {
-            status: ControlStatus::Hold,
-            cost: 0.0,
-        };
-        if self.error.is_some() || !input.q.iter().all(|v| v.is_finite()) {
-            return hold;
+    /// The observation of `input` (`None` when the joint angles are not finite).
+    fn observe(&mut self, input: &tactile_grasp::refine::ControlInput) -> Option<ObsData> {
+        if !input.q.iter().all(|v| v.is_finite()) {
+            return None;
         }
         self.kin.forward(input.q, &mut self.poses);
         self.model.update(
@@ -252,32 +212,162 @@ impl tactile_grasp::refine::Controller for PyController {
             input.plan,
             &self.cfg.cost,
         );
+        let n = input.q.len();
+        let tr = self.cfg.trust_region;
+        let c = input.contacts;
+        let mut jc = Vec::with_capacity(c.len() * 3 * n);
+        for j in &self.model.jc {
+            for r in 0..3 {
+                for k in 0..n {
+                    jc.push(j[(r, k)]);
+                }
+            }
+        }
+        let max_taxels = input
+            .readings
+            .iter()
+            .map(|r| r.pressure().len())
+            .max()
+            .unwrap_or(0);
+        let mut taxels = Vec::with_capacity(input.readings.len() * max_taxels);
+        for r in input.readings {
+            let p = r.pressure();
+            taxels.extend(p.iter().map(|v| *v as f32));
+            taxels.extend(std::iter::repeat_n(f32::NAN, max_taxels - p.len()));
+        }
+        Some(ObsData {
+            time: input.time,
+            period: input.period,
+            q: input.q.to_vec(),
+            targets: input.targets.to_vec(),
+            lower: self.lower.clone(),
+            upper: self.upper.clone(),
+            lo: (0..n)
+                .map(|j| (self.lower[j] - input.targets[j]).max(-tr).min(0.0))
+                .collect(),
+            hi: (0..n)
+                .map(|j| (self.upper[j] - input.targets[j]).min(tr).max(0.0))
+                .collect(),
+            in_contact: c.iter().map(|e| e.in_contact).collect(),
+            slip: c.iter().map(|e| e.slip).collect(),
+            f_n: c.iter().map(|e| e.f_n).collect(),
+            gamma: c.iter().map(|e| e.gamma).collect(),
+            h: c.iter().map(|e| e.h).collect(),
+            cop: c.iter().map(|e| e.cop.coords.into()).collect(),
+            normal: c.iter().map(|e| e.normal.into()).collect(),
+            f_t: c.iter().map(|e| e.f_t.into()).collect(),
+            active: self.model.active.clone(),
+            jc,
+            cost: if self.model.cost.is_finite() {
+                self.model.cost
+            } else {
+                0.0
+            },
+            c_des: input
+                .plan
+                .c_des
+                .iter()
+                .map(|c| c.map_or([f64::NAN; 3], |c| c.coords.into()))
+                .collect(),
+            n_des: input.plan.n_des.iter().map(|n| (*n).into()).collect(),
+            taxels,
+            max_taxels,
+            trust_region: tr,
+            grip_step: self.cfg.grip_step,
+            trigger: self.cfg.trigger,
+            rate_divisor: self.cfg.rate_divisor,
+            mu: self.mu,
+        })
+    }
+}
+
+impl ObsData {
+    /// As a dict of numpy arrays.
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        use numpy::PyArray2;
+        let n = self.q.len();
+        let pads = self.f_n.len();
+        let d = PyDict::new(py);
+        let v = |x: &Vec<f64>| x.clone().into_pyarray(py);
+        let m3 = |rows: &Vec<[f64; 3]>| -> PyResult<Bound<'py, PyArray2<f64>>> {
+            let flat: Vec<f64> = rows.iter().flatten().copied().collect();
+            flat.into_pyarray(py).reshape([rows.len(), 3])
+        };
+        d.set_item("time", self.time)?;
+        d.set_item("period", self.period)?;
+        d.set_item("q", v(&self.q))?;
+        d.set_item("targets", v(&self.targets))?;
+        d.set_item("lower", v(&self.lower))?;
+        d.set_item("upper", v(&self.upper))?;
+        d.set_item("lo", v(&self.lo))?;
+        d.set_item("hi", v(&self.hi))?;
+        d.set_item("in_contact", self.in_contact.clone().into_pyarray(py))?;
+        d.set_item("slip", self.slip.clone().into_pyarray(py))?;
+        d.set_item("f_n", v(&self.f_n))?;
+        d.set_item("gamma", v(&self.gamma))?;
+        d.set_item("h", v(&self.h))?;
+        d.set_item("cop", m3(&self.cop)?)?;
+        d.set_item("normal", m3(&self.normal)?)?;
+        d.set_item("f_t", m3(&self.f_t)?)?;
+        d.set_item("active", self.active.clone().into_pyarray(py))?;
+        d.set_item(
+            "jc",
+            self.jc.clone().into_pyarray(py).reshape([pads, 3, n])?,
+        )?;
+        d.set_item("cost", self.cost)?;
+        d.set_item("c_des", m3(&self.c_des)?)?;
+        d.set_item("n_des", m3(&self.n_des)?)?;
+        d.set_item(
+            "taxels",
+            self.taxels
+                .clone()
+                .into_pyarray(py)
+                .reshape([pads, self.max_taxels])?,
+        )?;
+        let cfg = PyDict::new(py);
+        cfg.set_item("trust_region", self.trust_region)?;
+        cfg.set_item("grip_step", self.grip_step)?;
+        cfg.set_item("trigger", self.trigger)?;
+        cfg.set_item("rate_divisor", self.rate_divisor)?;
+        cfg.set_item("mu", self.mu)?;
+        d.set_item("config", cfg)?;
+        Ok(d)
+    }
+}
+
+impl tactile_grasp::refine::Controller for PyController {
+    fn name(&self) -> &'static str {
+        "python"
+    }
+    fn rate_divisor(&self) -> usize {
+        self.observer.cfg.rate_divisor
+    }
+    fn control(
+        &mut self,
+        input: &tactile_grasp::refine::ControlInput,
+        delta: &mut [f64],
+    ) -> tactile_grasp::refine::ControlOutput {
+        use tactile_grasp::refine::{ControlOutput, ControlStatus};
+        delta.fill(0.0);
+        let hold = ControlOutput {
+            status: ControlStatus::Hold,
+            cost: 0.0,
+        };
+        if self.error.is_some() {
+            return hold;
+        }
+        let Some(obs) = self.observer.observe(input) else {
+            return hold;
+        };
         let t = std::time::Instant::now();
         let dq: PyResult<Vec<f64>> = Python::attach(|py| {
-            let obs = self.observe(py, input)?;
-            let out = self.obj.call_method1(py, "control", (obs,))?;
+            let out = self.obj.call_method1(py, "control", (obs.to_dict(py)?,))?;
             let dq: Vec<f64> = out.extract(py)?;
-            if dq.len() != delta.len() || !dq.iter().all(|v| v.is_finite()) {
-                return Err(RunError::new_err(format!(
-                    "the Python controller returned {} values{} (expected {} finite joint-target changes)",
-                    dq.len(),
-                    if dq.iter().all(|v| v.is_finite()) {
-                        ""
-                    } else {
-                        ", not all finite"
-                    },
-                    delta.len()
-                )));
-            }
+            check_dq(&dq, delta.len())?;
             Ok(dq)
         });
         self.python_s += t.elapsed().as_secs_f64();
         self.ticks += 1;
-        let cost = if self.model.cost.is_finite() {
-            self.model.cost
-        } else {
-            0.0
-        };
         match dq {
             Ok(dq) => {
                 delta.copy_from_slice(&dq);
@@ -287,7 +377,7 @@ impl tactile_grasp::refine::Controller for PyController {
                     } else {
                         ControlStatus::Hold
                     },
-                    cost,
+                    cost: obs.cost,
                 }
             }
             Err(e) => {
@@ -297,6 +387,328 @@ impl tactile_grasp::refine::Controller for PyController {
         }
     }
     fn reset(&mut self) {}
+}
+
+/// A Δq must have one finite value per joint.
+fn check_dq(dq: &[f64], n: usize) -> PyResult<()> {
+    if dq.len() != n || !dq.iter().all(|v| v.is_finite()) {
+        return Err(RunError::new_err(format!(
+            "the Python controller returned {} values{} (expected {n} finite joint-target changes)",
+            dq.len(),
+            if dq.iter().all(|v| v.is_finite()) {
+                ""
+            } else {
+                ", not all finite"
+            },
+        )));
+    }
+    Ok(())
+}
+
+/// What the environment's trial thread sends at each control tick and at the end.
+enum EnvMsg {
+    Tick(Box<ObsData>, tactile_grasp::runner::TickTruth),
+    End(Result<String, String>),
+}
+
+/// The controller of an environment's trial: it sends each tick's observation (and the
+/// scoring side's truth, gathered by the trial's tick observer) to the environment and
+/// applies the action it gets back. Runs on the trial's own thread.
+struct ChannelController {
+    observer: Observer,
+    truth: std::sync::Arc<std::sync::Mutex<Option<tactile_grasp::runner::TickTruth>>>,
+    to_env: std::sync::mpsc::SyncSender<EnvMsg>,
+    from_env: std::sync::mpsc::Receiver<Vec<f64>>,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+}
+
+impl tactile_grasp::refine::Controller for ChannelController {
+    fn name(&self) -> &'static str {
+        "python-env"
+    }
+    fn rate_divisor(&self) -> usize {
+        self.observer.cfg.rate_divisor
+    }
+    fn control(
+        &mut self,
+        input: &tactile_grasp::refine::ControlInput,
+        delta: &mut [f64],
+    ) -> tactile_grasp::refine::ControlOutput {
+        use std::sync::atomic::Ordering;
+        use tactile_grasp::refine::{ControlOutput, ControlStatus};
+        delta.fill(0.0);
+        let hold = ControlOutput {
+            status: ControlStatus::Hold,
+            cost: 0.0,
+        };
+        let obs = self.observer.observe(input).unwrap_or_default();
+        let truth = self
+            .truth
+            .lock()
+            .map(|t| {
+                t.unwrap_or(tactile_grasp::runner::TickTruth {
+                    time: input.time,
+                    displacement: 0.0,
+                    min_true_margin: 0.0,
+                    pads_in_contact: 0,
+                })
+            })
+            .unwrap_or_else(|_| unreachable!("the observer never panics holding the lock"));
+        let cost = obs.cost;
+        if self
+            .to_env
+            .send(EnvMsg::Tick(Box::new(obs), truth))
+            .is_err()
+        {
+            self.stop.store(true, Ordering::SeqCst);
+            return hold;
+        }
+        match self.from_env.recv() {
+            Ok(a) if a.len() == delta.len() && a.iter().all(|v| v.is_finite()) => {
+                delta.copy_from_slice(&a);
+                ControlOutput {
+                    status: if a.iter().any(|v| *v != 0.0) {
+                        ControlStatus::Step
+                    } else {
+                        ControlStatus::Hold
+                    },
+                    cost,
+                }
+            }
+            _ => {
+                // The environment is gone (reset or closed): stop the trial.
+                self.stop.store(true, Ordering::SeqCst);
+                hold
+            }
+        }
+    }
+    fn reset(&mut self) {}
+}
+
+struct EnvWorker {
+    to_trial: std::sync::mpsc::SyncSender<Vec<f64>>,
+    /// In a mutex only to make the environment `Sync` (it is used by one thread at a time).
+    from_trial: std::sync::Mutex<std::sync::mpsc::Receiver<EnvMsg>>,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    handle: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Drop for EnvWorker {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::SeqCst);
+        // Unblock the trial: a closed action channel makes its controller stop it.
+        let (dead, _) = std::sync::mpsc::sync_channel(0);
+        self.to_trial = dead;
+        let rx = match self.from_trial.get_mut() {
+            Ok(rx) => rx,
+            Err(p) => p.into_inner(),
+        };
+        while rx.try_recv().is_ok() {}
+        if let Some(h) = self.handle.take() {
+            // Drain until the trial's thread has seen the closed channel and ended.
+            while !h.is_finished() {
+                let _ = rx.recv_timeout(std::time::Duration::from_millis(5));
+            }
+            let _ = h.join();
+        }
+    }
+}
+
+/// What `EnvCore::step` returns: the next observation (None at the end), that tick's
+/// truth, and the end's summary JSON (None before the end).
+type StepResult = (Option<Py<PyAny>>, Py<PyAny>, Option<String>);
+
+/// The Rust side of `tactile_grasp.gym.TactileGraspEnv`: one scenario trial at a time on
+/// its own thread, stepped one control tick per `step`.
+#[pyclass(module = "tactile_grasp._tactile_grasp")]
+struct EnvCore {
+    scenario: tactile_grasp::scenario::LoadedScenario,
+    worker: Option<EnvWorker>,
+    last: Option<Box<ObsData>>,
+}
+
+#[pymethods]
+impl EnvCore {
+    #[new]
+    fn new(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
+        let scenario = py
+            .detach(|| tactile_grasp::scenario::load(&path))
+            .map_err(scenario_err)?;
+        Ok(EnvCore {
+            scenario,
+            worker: None,
+            last: None,
+        })
+    }
+
+    /// (joints, pads, taxels per pad, the grid of each pad, joint limits, trust region,
+    /// duration, control period).
+    #[allow(clippy::type_complexity)]
+    fn layout(
+        &self,
+    ) -> (
+        usize,
+        usize,
+        usize,
+        Vec<(usize, usize)>,
+        Vec<f64>,
+        Vec<f64>,
+        f64,
+        f64,
+        f64,
+    ) {
+        let h = &self.scenario.hand;
+        let cfg = self.scenario.spec.controller.config();
+        let grids: Vec<(usize, usize)> = h
+            .pads
+            .iter()
+            .map(|p| (p.taxels.rows, p.taxels.cols))
+            .collect();
+        let max = grids.iter().map(|(r, c)| r * c).max().unwrap_or(0);
+        (
+            h.num_joints(),
+            h.pads.len(),
+            max,
+            grids,
+            h.joints.iter().map(|j| j.lower).collect(),
+            h.joints.iter().map(|j| j.upper).collect(),
+            cfg.trust_region,
+            self.scenario.spec.duration,
+            self.scenario.spec.world.dt * cfg.rate_divisor as f64,
+        )
+    }
+
+    /// Starts a trial (closing phase included) with `seed` (default the scenario's) and
+    /// returns the first control tick's observation and truth.
+    #[pyo3(signature = (seed=None))]
+    fn reset(&mut self, py: Python<'_>, seed: Option<u64>) -> PyResult<(Py<PyAny>, Py<PyAny>)> {
+        self.worker = None;
+        let mut sc = tactile_grasp::scenario::LoadedScenario {
+            path: self.scenario.path.clone(),
+            spec: self.scenario.spec.clone(),
+            hand: self.scenario.hand.clone(),
+        };
+        if let Some(s) = seed {
+            sc.spec.seed = s;
+        }
+        let (to_env, from_trial) = std::sync::mpsc::sync_channel(1);
+        let (to_trial, from_env) = std::sync::mpsc::sync_channel(1);
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let stop2 = stop.clone();
+        let handle = std::thread::spawn(move || {
+            let end = to_env.clone();
+            let result = (|| -> Result<String, String> {
+                let hand = &sc.hand;
+                let setup = sc.spec.setup(hand).map_err(|e| e.to_string())?;
+                let mut cfg = sc.spec.trial(hand).map_err(|e| e.to_string())?;
+                cfg.record = Recording::default();
+                let truth = std::sync::Arc::new(std::sync::Mutex::new(None));
+                let mut ctl = ChannelController {
+                    observer: Observer::new(
+                        hand,
+                        sc.spec.controller.config(),
+                        sc.spec.controller.mu.unwrap_or(0.8),
+                    ),
+                    truth: truth.clone(),
+                    to_env,
+                    from_env,
+                    stop: stop2.clone(),
+                };
+                let mut trial =
+                    tactile_grasp::runner::Trial::start_until(hand, &setup, &cfg, &mut ctl, &stop2)
+                        .map_err(|e| e.to_string())?;
+                trial.observe_ticks(Box::new(move |t| {
+                    if let Ok(mut slot) = truth.lock() {
+                        *slot = Some(*t);
+                    }
+                }));
+                while !stop2.load(std::sync::atomic::Ordering::SeqCst) {
+                    if !trial.step().map_err(|e| e.to_string())? {
+                        break;
+                    }
+                }
+                let outcome = trial.finish();
+                let checks = sc
+                    .spec
+                    .expect
+                    .check(&outcome, &sc.spec.perturbation_times());
+                Ok(
+                    tactile_grasp::report::summary(&sc.path, &sc.spec, &outcome, &checks)
+                        .to_string(),
+                )
+            })();
+            let _ = end.send(EnvMsg::End(result));
+        });
+        self.worker = Some(EnvWorker {
+            to_trial,
+            from_trial: std::sync::Mutex::new(from_trial),
+            stop,
+            handle: Some(handle),
+        });
+        match self.next(py)? {
+            (Some(obs), truth, None) => Ok((obs, truth)),
+            (_, _, Some(end)) => Err(RunError::new_err(format!(
+                "the trial ended before its first control tick: {end}"
+            ))),
+            _ => Err(RunError::new_err("the trial sent nothing")),
+        }
+    }
+
+    /// Applies `action` (Δq, one finite value per joint) and runs to the next control
+    /// tick: (observation or None at the end, truth, the end's summary JSON or None).
+    fn step(&mut self, py: Python<'_>, action: Vec<f64>) -> PyResult<StepResult> {
+        let Some(w) = &self.worker else {
+            return Err(RunError::new_err("step() before reset()"));
+        };
+        check_dq(&action, self.scenario.hand.num_joints())?;
+        if w.to_trial.send(action).is_err() {
+            return Err(RunError::new_err("the trial has ended: call reset()"));
+        }
+        self.next(py)
+    }
+
+    /// Stops the running trial, if any.
+    fn close(&mut self) {
+        self.worker = None;
+    }
+}
+
+impl EnvCore {
+    fn next(&mut self, py: Python<'_>) -> PyResult<StepResult> {
+        let w = self.worker.as_ref().expect("a worker");
+        let msg = py.detach(|| match w.from_trial.lock() {
+            Ok(rx) => rx.recv().map_err(|_| ()),
+            Err(_) => Err(()),
+        });
+        let truth_dict = |t: &tactile_grasp::runner::TickTruth| -> PyResult<Py<PyAny>> {
+            let d = PyDict::new(py);
+            d.set_item("time", t.time)?;
+            d.set_item("displacement", t.displacement)?;
+            d.set_item("min_true_margin", t.min_true_margin)?;
+            d.set_item("pads_in_contact", t.pads_in_contact)?;
+            Ok(d.into_any().unbind())
+        };
+        match msg {
+            Ok(EnvMsg::Tick(obs, truth)) => {
+                let o = obs.to_dict(py)?.into_any().unbind();
+                self.last = Some(obs);
+                Ok((Some(o), truth_dict(&truth)?, None))
+            }
+            Ok(EnvMsg::End(Ok(summary))) => {
+                self.worker = None;
+                let t = PyDict::new(py).into_any().unbind();
+                Ok((None, t, Some(summary)))
+            }
+            Ok(EnvMsg::End(Err(e))) => {
+                self.worker = None;
+                Err(RunError::new_err(e))
+            }
+            Err(_) => {
+                self.worker = None;
+                Err(RunError::new_err("the trial's thread stopped unexpectedly"))
+            }
+        }
+    }
 }
 
 /// Checks a scenario and every asset it names without running it (as `tactile-grasp
@@ -535,6 +947,7 @@ fn _tactile_grasp(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(validate, m)?)?;
     m.add_function(wrap_pyfunction!(run_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(montecarlo, m)?)?;
+    m.add_class::<EnvCore>()?;
     let py = m.py();
     m.add("TactileGraspError", py.get_type::<TactileGraspError>())?;
     m.add("HandError", py.get_type::<HandError>())?;

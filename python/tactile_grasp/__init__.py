@@ -55,6 +55,8 @@ class ScenarioResult:
     taxels: the sensed pressure maps, float32, Pa: ticks x pads x rows x cols when every
         pad has the same grid, else ticks x pads x taxels (NaN-padded).
     pads: (name, rows, cols) of each pad.
+    python_seconds, python_ticks: with a Python controller, the wall time spent in Python
+        (building each observation, the call, reading dq) and the ticks it was called.
     """
 
     summary: dict
@@ -62,6 +64,8 @@ class ScenarioResult:
     timeseries: dict
     taxels: np.ndarray
     pads: list = field(default_factory=list)
+    python_seconds: float = 0.0
+    python_ticks: int = 0
 
     @property
     def outcome(self):
@@ -97,6 +101,8 @@ def run_scenario(path, controller=None, seed=None, quality=False, out=None):
         timeseries=d["timeseries"],
         taxels=taxels,
         pads=pads,
+        python_seconds=d["python_s"],
+        python_ticks=d["python_ticks"],
     )
 
 

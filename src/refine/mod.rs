@@ -50,6 +50,9 @@ pub struct ControlInput<'a> {
     pub contacts: &'a [ContactEstimate],
     /// The planned grasp.
     pub plan: &'a GraspPlan,
+    /// Each pad's taxel reading of the last physics step, as the sensor gave it (empty
+    /// where a caller has none).
+    pub readings: &'a [crate::tactile::Reading],
 }
 
 /// What a controller did at a tick.

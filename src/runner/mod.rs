@@ -12,7 +12,7 @@ mod trial;
 
 pub use crate::timeline::Perturbation;
 pub use outcome::{HoldFigures, QualityFigures, SqueezeFigures, TickRecord, TrialOutcome};
-pub use trial::{ClosedGrasp, Trial};
+pub use trial::{ClosedGrasp, TickObserver, TickTruth, Trial};
 
 use crate::estimate::{EstimatorConfig, SlipDetectorConfig};
 use crate::grasp::{GraspSetup, HoldTest};

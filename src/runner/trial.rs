@@ -92,7 +92,27 @@ pub struct Trial<'a> {
     /// Stopped by the caller (in the closing phase, or by `run_trial_until`).
     interrupted: bool,
     squeeze: Option<super::SqueezeFigures>,
+    /// Scoring code's view of each control tick (see [`Trial::observe_ticks`]).
+    observer: Option<TickObserver<'a>>,
 }
+
+/// What scoring code learns at each control tick, before the controller acts: ground
+/// truth, which the controller never sees.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TickTruth {
+    /// Time in the main phase, s.
+    pub time: f64,
+    /// The object's displacement in the palm frame since t = 0, m.
+    pub displacement: f64,
+    /// The smallest true friction margin `μ f_n − |f_t|` over the planned pads in true
+    /// contact, N (0 when none touches).
+    pub min_true_margin: f64,
+    /// Planned pads in true contact.
+    pub pads_in_contact: usize,
+}
+
+/// A callback that receives each tick's [`TickTruth`].
+pub type TickObserver<'a> = Box<dyn FnMut(&TickTruth) + Send + 'a>;
 
 impl<'a> Trial<'a> {
     /// Builds the world and runs the closing phase up to the plan (t = 0 of the main
@@ -281,6 +301,7 @@ impl<'a> Trial<'a> {
             max_limit_violation,
             interrupted: closed.interrupted,
             squeeze: closed.squeeze,
+            observer: None,
         })
     }
 
@@ -288,6 +309,12 @@ impl<'a> Trial<'a> {
     /// diverged).
     pub fn is_over(&self) -> bool {
         self.diverged || self.gone || self.interrupted || self.i >= self.n_main
+    }
+
+    /// Calls `f` at every control tick, before the controller, with that tick's ground
+    /// truth: for scoring code (a reward), never for the controller.
+    pub fn observe_ticks(&mut self, f: TickObserver<'a>) {
+        self.observer = Some(f);
     }
 
     /// The plan recorded at the end of the closing phase.
@@ -322,6 +349,23 @@ impl<'a> Trial<'a> {
             return Ok(false);
         }
         if (i + 1) % self.rate == 0 {
+            if let Some(f) = self.observer.as_mut() {
+                let (mut margin, mut touching) = (f64::INFINITY, 0);
+                for (p, pc) in self.truth.pads.iter().enumerate() {
+                    let c = &pc.contact;
+                    if self.plan.c_des[p].is_some() && pc.in_contact && c.normal_force > 0.0 {
+                        margin =
+                            margin.min(c.friction * c.normal_force - c.tangential_force.norm());
+                        touching += 1;
+                    }
+                }
+                f(&TickTruth {
+                    time: t + dt,
+                    displacement: slip,
+                    min_true_margin: if touching > 0 { margin } else { 0.0 },
+                    pads_in_contact: touching,
+                });
+            }
             let (out, control_us) = self.control(t + dt)?;
             self.record(t + dt, slip, out, control_us);
         }
@@ -400,6 +444,7 @@ impl<'a> Trial<'a> {
             period: self.dt * self.rate as f64,
             contacts: &self.mean,
             plan: &self.plan,
+            readings: self.tactile.readings(),
         };
         let tc = Instant::now();
         let out = self.controller.control(&input, &mut self.dq);
