@@ -214,6 +214,11 @@ impl Observer {
         );
         let n = input.q.len();
         let tr = self.cfg.trust_region;
+        let bounds: Vec<(f64, f64)> = (0..n)
+            .map(|j| {
+                tactile_grasp::refine::dq_bounds(self.lower[j], self.upper[j], input.targets[j], tr)
+            })
+            .collect();
         let c = input.contacts;
         let mut jc = Vec::with_capacity(c.len() * 3 * n);
         for j in &self.model.jc {
@@ -242,12 +247,8 @@ impl Observer {
             targets: input.targets.to_vec(),
             lower: self.lower.clone(),
             upper: self.upper.clone(),
-            lo: (0..n)
-                .map(|j| (self.lower[j] - input.targets[j]).max(-tr).min(0.0))
-                .collect(),
-            hi: (0..n)
-                .map(|j| (self.upper[j] - input.targets[j]).min(tr).max(0.0))
-                .collect(),
+            lo: bounds.iter().map(|b| b.0).collect(),
+            hi: bounds.iter().map(|b| b.1).collect(),
             in_contact: c.iter().map(|e| e.in_contact).collect(),
             slip: c.iter().map(|e| e.slip).collect(),
             f_n: c.iter().map(|e| e.f_n).collect(),

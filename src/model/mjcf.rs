@@ -650,29 +650,7 @@ impl<'a, 'i> Mjcf<'a, 'i> {
                 .clone()
                 .expect("a body with joints has a parent link");
             let origin = ppose * Translation3::from(jpos - at);
-            let mut joint = urdf_rs::Joint {
-                name: jname.clone(),
-                joint_type: urdf_rs::JointType::Fixed,
-                origin: pose_of(&origin),
-                parent: urdf_rs::LinkName { link: plink },
-                child: urdf_rs::LinkName {
-                    link: this_link.clone(),
-                },
-                axis: Default::default(),
-                limit: urdf_rs::JointLimit {
-                    lower: 0.0,
-                    upper: 0.0,
-                    effort: 0.0,
-                    velocity: 0.0,
-                    acceleration: f64::INFINITY,
-                    deceleration: f64::INFINITY,
-                    jerk: f64::INFINITY,
-                },
-                calibration: None,
-                dynamics: None,
-                mimic: None,
-                safety_controller: None,
-            };
+            let mut joint = fixed_joint(&jname, &plink, &this_link, &origin);
             match kind {
                 "hinge" | "slide" => {
                     let axis = self
@@ -779,29 +757,8 @@ impl<'a, 'i> Mjcf<'a, 'i> {
         if joint_nodes.is_empty()
             && let Some((plink, ppose)) = &link_parent
         {
-            self.joints.push(urdf_rs::Joint {
-                name: format!("{name}_fixed"),
-                joint_type: urdf_rs::JointType::Fixed,
-                origin: pose_of(ppose),
-                parent: urdf_rs::LinkName {
-                    link: plink.clone(),
-                },
-                child: urdf_rs::LinkName { link: name.clone() },
-                axis: Default::default(),
-                limit: urdf_rs::JointLimit {
-                    lower: 0.0,
-                    upper: 0.0,
-                    effort: 0.0,
-                    velocity: 0.0,
-                    acceleration: f64::INFINITY,
-                    deceleration: f64::INFINITY,
-                    jerk: f64::INFINITY,
-                },
-                calibration: None,
-                dynamics: None,
-                mimic: None,
-                safety_controller: None,
-            });
+            self.joints
+                .push(fixed_joint(&format!("{name}_fixed"), plink, &name, ppose));
         }
         debug_assert_eq!(link_name, name);
         // The link frame is the body frame moved to the last joint's pos.
@@ -1146,6 +1103,36 @@ impl<'a, 'i> Mjcf<'a, 'i> {
             ));
         }
         Ok(())
+    }
+}
+
+/// A fixed URDF joint from `parent` to `child` at `origin` (the moving kinds fill in their
+/// type, axis and limits).
+fn fixed_joint(name: &str, parent: &str, child: &str, origin: &Isometry3<f64>) -> urdf_rs::Joint {
+    urdf_rs::Joint {
+        name: name.to_string(),
+        joint_type: urdf_rs::JointType::Fixed,
+        origin: pose_of(origin),
+        parent: urdf_rs::LinkName {
+            link: parent.to_string(),
+        },
+        child: urdf_rs::LinkName {
+            link: child.to_string(),
+        },
+        axis: Default::default(),
+        limit: urdf_rs::JointLimit {
+            lower: 0.0,
+            upper: 0.0,
+            effort: 0.0,
+            velocity: 0.0,
+            acceleration: f64::INFINITY,
+            deceleration: f64::INFINITY,
+            jerk: f64::INFINITY,
+        },
+        calibration: None,
+        dynamics: None,
+        mimic: None,
+        safety_controller: None,
     }
 }
 

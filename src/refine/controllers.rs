@@ -306,10 +306,19 @@ impl Robot {
     /// the trust region.
     pub(super) fn bounds(&mut self, targets: &[f64], tr: f64) {
         for j in 0..targets.len() {
-            self.lo[j] = (self.lower[j] - targets[j]).max(-tr).min(0.0);
-            self.hi[j] = (self.upper[j] - targets[j]).min(tr).max(0.0);
+            (self.lo[j], self.hi[j]) = dq_bounds(self.lower[j], self.upper[j], targets[j], tr);
         }
     }
+}
+
+/// The bounds on one joint's Δq at a tick: its limits `[lower, upper]` on the target
+/// `target + Δq`, within the trust region `±tr` (and never excluding 0, so that holding is
+/// always allowed).
+pub fn dq_bounds(lower: f64, upper: f64, target: f64, tr: f64) -> (f64, f64) {
+    (
+        (lower - target).max(-tr).min(0.0),
+        (upper - target).min(tr).max(0.0),
+    )
 }
 
 /// Zero change: hold the targets.

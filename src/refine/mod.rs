@@ -16,7 +16,7 @@ mod qp;
 
 pub use controllers::{
     ControllerConfig, Decision, GradientController, GripController, OpenLoop, QpController,
-    projected_gradient_step,
+    dq_bounds, projected_gradient_step,
 };
 pub use cost::{CostConfig, GraspPlan, LocalModel};
 pub use force::{ForceConfig, ForceDecision, ForceQpController};
