@@ -4,7 +4,7 @@ python examples/python/speed.py [--rounds 3]"""
 import argparse, json, os, statistics, subprocess, tempfile, time
 import numpy as np
 import tactile_grasp as tg
-from tactile_grasp.gym import TactileGraspEnv
+from tactile_grasp.gym import TactileGraspEnv, TactileGraspVecEnv
 
 ap = argparse.ArgumentParser()
 ap.add_argument("--rounds", type=int, default=3)
@@ -35,7 +35,19 @@ for _ in range(a.rounds):
     timing = json.load(open(os.path.join(d, "timing.json")))
     cli_sps = timing["simulated_to_wall"] / env.period  # control ticks per wall second
     r = tg.run_scenario(S, controller=Hold())
-    rows.append(dict(env_steps_per_s=env_sps, cli_ticks_per_s=cli_sps, env_vs_cli=env_sps / cli_sps,
-                     python_controller_us_per_tick=r.python_seconds / r.python_ticks * 1e6))
+    row = dict(env_steps_per_s=env_sps, cli_ticks_per_s=cli_sps, env_vs_cli=env_sps / cli_sps,
+               python_controller_us_per_tick=r.python_seconds / r.python_ticks * 1e6)
+    # The vector form: 150 steps of each of its environments (within their 200-tick
+    # episodes: no reset, no closing phase in the figure).
+    for k in (1, 2, 8):
+        v = TactileGraspVecEnv(S, k)
+        v.reset(seed=0)
+        steps = 150
+        t = time.perf_counter()
+        for _ in range(steps):
+            v.step(np.zeros((k, env.n_joints)))
+        row[f"vec{k}_env_steps_per_s"] = steps * k / (time.perf_counter() - t)
+        v.close()
+    rows.append(row)
     print(json.dumps({k: round(v, 2) for k, v in rows[-1].items()}), flush=True)
 print("median", json.dumps({k: round(statistics.median(r[k] for r in rows), 2) for k in rows[0]}))

@@ -668,6 +668,29 @@ impl EnvCore {
         self.next(py)
     }
 
+    /// The first half of `step`: hands `action` to the trial and returns at once (the
+    /// trial runs its control period on its own thread). `receive` is the second half. A
+    /// vector of environments sends every action first, then receives: the trials run in
+    /// parallel.
+    fn send(&mut self, action: Vec<f64>) -> PyResult<()> {
+        let Some(w) = &self.worker else {
+            return Err(RunError::new_err("send() before reset()"));
+        };
+        check_dq(&action, self.scenario.hand.num_joints())?;
+        w.to_trial
+            .send(action)
+            .map_err(|_| RunError::new_err("the trial has ended: call reset()"))
+    }
+
+    /// The second half of `step` (see `send`): waits for the next control tick, GIL
+    /// released.
+    fn receive(&mut self, py: Python<'_>) -> PyResult<StepResult> {
+        if self.worker.is_none() {
+            return Err(RunError::new_err("receive() before reset()"));
+        }
+        self.next(py)
+    }
+
     /// Stops the running trial, if any.
     fn close(&mut self) {
         self.worker = None;

@@ -94,8 +94,15 @@ class TactileGraspEnv(gym.Env):
         return self._obs(full), {"obs": full, "truth": truth}
 
     def step(self, action):
+        self._send(action)
+        return self._receive()
+
+    def _send(self, action):
         a = np.clip(np.asarray(action, dtype=np.float64), self.action_space.low, self.action_space.high)
-        full, truth, end = self._core.step(a.tolist())
+        self._core.send(a.tolist())
+
+    def _receive(self):
+        full, truth, end = self._core.receive()
         if end is not None:
             self.summary = json.loads(end)
             o = self.summary["outcome"]
@@ -111,3 +118,50 @@ class TactileGraspEnv(gym.Env):
 
     def close(self):
         self._core.close()
+
+
+class TactileGraspVecEnv:
+    """``num_envs`` copies of :class:`TactileGraspEnv`, stepped together: each trial runs on
+    its own Rust thread, so one ``step`` call runs every trial's control period in parallel
+    (the GIL is released while they run). Observations are stacked along a leading axis;
+    an environment whose episode ended is reset at once (its next seed is its last plus
+    ``num_envs``) and ``infos["final_summary"][i]`` holds the finished episode's summary.
+    """
+
+    def __init__(self, scenario, num_envs):
+        self.envs = [TactileGraspEnv(scenario) for _ in range(num_envs)]
+        self.num_envs = num_envs
+        self.single_observation_space = self.envs[0].observation_space
+        self.single_action_space = self.envs[0].action_space
+        self._seeds = list(range(num_envs))
+
+    def _stack(self, obs):
+        return {k: np.stack([o[k] for o in obs]) for k in obs[0]}
+
+    def reset(self, *, seed=None):
+        base = 0 if seed is None else int(seed)
+        self._seeds = [base + i for i in range(self.num_envs)]
+        obs = [e.reset(seed=s)[0] for e, s in zip(self.envs, self._seeds)]
+        return self._stack(obs), {}
+
+    def step(self, actions):
+        actions = np.asarray(actions, dtype=np.float64)
+        for e, a in zip(self.envs, actions):
+            e._send(a)
+        obs, rew, term, trunc, final = [], [], [], [], [None] * self.num_envs
+        for i, e in enumerate(self.envs):
+            o, r, te, tr, info = e._receive()
+            if te or tr:
+                final[i] = e.summary
+                self._seeds[i] += self.num_envs
+                o, _ = e.reset(seed=self._seeds[i])
+            obs.append(o)
+            rew.append(r)
+            term.append(te)
+            trunc.append(tr)
+        return (self._stack(obs), np.array(rew), np.array(term), np.array(trunc),
+                {"final_summary": final})
+
+    def close(self):
+        for e in self.envs:
+            e.close()

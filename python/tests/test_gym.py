@@ -79,3 +79,23 @@ def test_bad_actions_raise():
     env.close()
     with pytest.raises(tg.ScenarioError, match="cannot read file"):
         TactileGraspEnv("no-such.toml")
+
+
+def test_the_vector_environment_steps_every_trial_as_its_own_environment_would():
+    from tactile_grasp.gym import TactileGraspVecEnv
+
+    vec = TactileGraspVecEnv(SLIP, 3)
+    obs, _ = vec.reset(seed=10)
+    assert obs["taxels"].shape == (3, 4, 8, 8) and obs["q"].shape == (3, 16)
+    single = TactileGraspEnv(SLIP)
+    ref, _ = single.reset(seed=11)
+    for key in ref:
+        assert np.array_equal(obs[key][1], ref[key]), key
+    for _ in range(5):
+        obs, rew, term, trunc, info = vec.step(np.zeros((3, 16)))
+        ref, r, *_ = single.step(np.zeros(16))
+    assert rew.shape == (3,) and rew[1] == r
+    for key in ref:
+        assert np.array_equal(obs[key][1], ref[key]), key
+    vec.close()
+    single.close()
