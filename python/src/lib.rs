@@ -839,6 +839,12 @@ fn run_scenario(
         .unwrap_or(0);
     let taxels = run.outcome.taxels.clone().into_pyarray(py);
     d.set_item("taxels", taxels.reshape([ticks, n_pads, n_taxels])?)?;
+    if run.outcome.taxel_shear.is_empty() {
+        d.set_item("shear", py.None())?;
+    } else {
+        let shear = run.outcome.taxel_shear.clone().into_pyarray(py);
+        d.set_item("shear", shear.reshape([ticks, n_pads, n_taxels, 3])?)?;
+    }
     d.set_item("pads", pads)?;
     d.set_item("python_s", python_s)?;
     d.set_item("python_ticks", python_ticks)?;

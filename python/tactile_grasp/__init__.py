@@ -54,6 +54,8 @@ class ScenarioResult:
         ``pad0_fn_est_n``, ...), ``status`` a list of the controller's tick statuses.
     taxels: the sensed pressure maps, float32, Pa: ticks x pads x rows x cols when every
         pad has the same grid, else ticks x pads x taxels (NaN-padded).
+    shear: with a 3-axis pad, the sensed tangential tractions, float32, Pa, pad frame:
+        taxels' shape x 3 (NaN for pressure-only pads); else None.
     pads: (name, rows, cols) of each pad.
     python_seconds, python_ticks: with a Python controller, the wall time spent in Python
         (building each observation, the call, reading dq) and the ticks it was called.
@@ -63,6 +65,7 @@ class ScenarioResult:
     passed: bool
     timeseries: dict
     taxels: np.ndarray
+    shear: object = None
     pads: list = field(default_factory=list)
     python_seconds: float = 0.0
     python_ticks: int = 0
@@ -89,17 +92,20 @@ def run_scenario(path, controller=None, seed=None, quality=False, out=None):
     d = _native.run_scenario(
         _path(path), controller, seed, quality, None if out is None else _path(out)
     )
-    taxels = d["taxels"]
+    taxels, shear = d["taxels"], d["shear"]
     pads = d["pads"]
     grids = {(r, c) for _, r, c in pads}
     if len(grids) == 1 and taxels.size:
         (r, c), = grids
         taxels = taxels.reshape(taxels.shape[0], taxels.shape[1], r, c)
+        if shear is not None:
+            shear = shear.reshape(shear.shape[0], shear.shape[1], r, c, 3)
     return ScenarioResult(
         summary=json.loads(d["summary"]),
         passed=d["passed"],
         timeseries=d["timeseries"],
         taxels=taxels,
+        shear=shear,
         pads=pads,
         python_seconds=d["python_s"],
         python_ticks=d["python_ticks"],

@@ -29,6 +29,12 @@ def test_run_scenario_gives_the_outcome_series_and_taxels():
     fn = ts["pad0_fn_true_n"]
     assert np.corrcoef(total, fn)[0, 1] > 0.99
     assert [c["name"] for c in r.checks] == [c["name"] for c in r.summary["checks"]]
+    # The four-finger hand's pads are 3-axis: their tangential tractions too, and the
+    # tractions of a pad sum (times the taxel area, the same for every taxel of a pad) to
+    # its shear estimate's direction's time course.
+    assert r.shear.shape == (n, 4, 8, 8, 3) and r.shear.dtype == np.float32
+    traction = np.linalg.norm(r.shear[:, 0].sum(axis=(1, 2)), axis=1)
+    assert np.corrcoef(traction, ts["pad0_shear_est_n"])[0, 1] > 0.95
 
 
 def test_run_scenario_equals_the_cli_bit_for_bit(tmp_path):

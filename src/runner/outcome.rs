@@ -162,9 +162,14 @@ pub struct TrialOutcome {
     /// Wall time spent after physics in each step: ground truth, synthesis, sensors,
     /// estimation, s.
     pub sense_time: f64,
-    /// With `record_taxels`: the pressure readings (Pa) of every pad at every control
-    /// tick, ticks × pads × taxels, row-major (pads with fewer taxels padded with NaN).
+    /// With [`super::Recording::taxels`]: the pressure readings (Pa) of every pad at every
+    /// control tick, ticks × pads × taxels, row-major (pads with fewer taxels padded with
+    /// NaN).
     pub taxels: Vec<f32>,
+    /// With [`super::Recording::taxels`] and a 3-axis pad: the tangential tractions (Pa,
+    /// pad frame x, y, z) of every taxel, ticks × pads × taxels × 3 (NaN for pressure-only
+    /// pads and padding); empty without a 3-axis pad.
+    pub taxel_shear: Vec<f32>,
     /// (pads, taxels per pad) of `taxels`.
     pub taxel_shape: (usize, usize),
     /// Rows and columns of each pad's grid.

@@ -77,6 +77,7 @@ pub struct Trial<'a> {
     gone: bool,
     diverged: bool,
     taxels: Vec<f32>,
+    taxel_shear: Vec<f32>,
     max_taxels: usize,
     perturb_times: Vec<f64>,
     settle_windows: Vec<(f64, f64)>,
@@ -287,6 +288,7 @@ impl<'a> Trial<'a> {
             } else {
                 Vec::new()
             },
+            taxel_shear: Vec::new(),
             max_taxels,
             perturb_times,
             settle_windows,
@@ -497,11 +499,27 @@ impl<'a> Trial<'a> {
             0.0
         };
         if self.cfg.record.taxels {
+            let any_shear = self
+                .tactile
+                .readings()
+                .iter()
+                .any(|r| !r.shear().is_empty());
             for r in self.tactile.readings() {
                 let p = r.pressure();
                 self.taxels.extend(p.iter().map(|v| *v as f32));
                 self.taxels
                     .extend(std::iter::repeat_n(f32::NAN, self.max_taxels - p.len()));
+                if any_shear {
+                    let sh = r.shear();
+                    for k in 0..self.max_taxels {
+                        match sh.get(k) {
+                            Some(v) => self
+                                .taxel_shear
+                                .extend([v.x as f32, v.y as f32, v.z as f32]),
+                            None => self.taxel_shear.extend([f32::NAN; 3]),
+                        }
+                    }
+                }
             }
         }
         self.tick_estimates.extend_from_slice(&self.mean);
@@ -669,6 +687,7 @@ impl<'a> Trial<'a> {
             sense_time: self.sense_time,
             control_time: self.control_time,
             taxels: self.taxels,
+            taxel_shear: self.taxel_shear,
             taxel_shape: (pads, self.max_taxels),
             taxel_grids: self
                 .tactile
