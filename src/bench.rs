@@ -332,22 +332,14 @@ pub fn qp_tick_us(
     balance: bool,
     samples: usize,
 ) -> QpTickTiming {
-    use crate::refine::{Controller, QpController};
+    use crate::refine::QpController;
     let fx = QpFixture::new(hand, world);
     let cfg = ControllerConfig {
         balance,
         ..Default::default()
     };
     let mut qp = QpController::new(hand, &fx.pitches, &cfg);
-    let input = fx.input();
-    let mut delta = vec![0.0; fx.q.len()];
-    let status = qp.control(&input, &mut delta).status;
-    // Each timed tick starts from a fresh decision state: on the same input twice, the
-    // decision flow would otherwise hold after the first solve (and time the hold).
-    let us = time_us(samples, 20, || {
-        qp.reset();
-        black_box(qp.control(&input, &mut delta).cost);
-    });
+    let (us, status) = reset_tick_us(&mut qp, &fx, samples);
     // The solve alone, on the same data.
     let data = qp.last_data().clone();
     let mut solver = crate::refine::LocalQp::new(hand.num_joints(), qp.qp().chains().to_vec());
@@ -370,15 +362,26 @@ pub fn force_qp_tick_us(
     world: &mut World,
     samples: usize,
 ) -> (f64, crate::refine::ControlStatus) {
-    use crate::refine::{Controller, ForceQpController};
     let fx = QpFixture::new(hand, world);
-    let mut qp = ForceQpController::new(hand, &fx.pitches, &ControllerConfig::default());
+    let mut qp =
+        crate::refine::ForceQpController::new(hand, &fx.pitches, &ControllerConfig::default());
+    reset_tick_us(&mut qp, &fx, samples)
+}
+
+/// Median µs of `ctl`'s tick on the fixture's input, and what its first tick did. Each
+/// timed tick starts from a fresh decision state: on the same input twice, the decision
+/// flow would otherwise hold after the first solve (and time the hold).
+fn reset_tick_us(
+    ctl: &mut dyn crate::refine::Controller,
+    fx: &QpFixture,
+    samples: usize,
+) -> (f64, crate::refine::ControlStatus) {
     let input = fx.input();
     let mut delta = vec![0.0; fx.q.len()];
-    let status = qp.control(&input, &mut delta).status;
+    let status = ctl.control(&input, &mut delta).status;
     let us = time_us(samples, 20, || {
-        qp.reset();
-        black_box(qp.control(&input, &mut delta).cost);
+        ctl.reset();
+        black_box(ctl.control(&input, &mut delta).cost);
     });
     (us, status)
 }

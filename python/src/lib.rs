@@ -372,14 +372,7 @@ impl tactile_grasp::refine::Controller for PyController {
         match dq {
             Ok(dq) => {
                 delta.copy_from_slice(&dq);
-                ControlOutput {
-                    status: if dq.iter().any(|v| *v != 0.0) {
-                        ControlStatus::Step
-                    } else {
-                        ControlStatus::Hold
-                    },
-                    cost: obs.cost,
-                }
+                stepped(&dq, obs.cost)
             }
             Err(e) => {
                 self.error = Some(e);
@@ -388,6 +381,19 @@ impl tactile_grasp::refine::Controller for PyController {
         }
     }
     fn reset(&mut self) {}
+}
+
+/// What an outside controller's tick did: a step when it changed a target, else a hold.
+fn stepped(dq: &[f64], cost: f64) -> tactile_grasp::refine::ControlOutput {
+    use tactile_grasp::refine::ControlStatus;
+    tactile_grasp::refine::ControlOutput {
+        status: if dq.iter().any(|v| *v != 0.0) {
+            ControlStatus::Step
+        } else {
+            ControlStatus::Hold
+        },
+        cost,
+    }
 }
 
 /// A Δq must have one finite value per joint.
@@ -467,14 +473,7 @@ impl tactile_grasp::refine::Controller for ChannelController {
         match self.from_env.recv() {
             Ok(a) if a.len() == delta.len() && a.iter().all(|v| v.is_finite()) => {
                 delta.copy_from_slice(&a);
-                ControlOutput {
-                    status: if a.iter().any(|v| *v != 0.0) {
-                        ControlStatus::Step
-                    } else {
-                        ControlStatus::Hold
-                    },
-                    cost,
-                }
+                stepped(&a, cost)
             }
             _ => {
                 // The environment is gone (reset or closed): stop the trial.

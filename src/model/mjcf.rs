@@ -214,7 +214,7 @@ fn expand_includes(
     let mut out = String::with_capacity(text.len());
     let mut at = 0;
     for inc in doc.descendants().filter(|n| n.has_tag_name("include")) {
-        let el = element(&doc, inc, path);
+        let el = element(&doc, inc);
         let Some(file) = inc.attribute("file") else {
             return Err(ModelError::invalid(path, el, "expected a file attribute"));
         };
@@ -260,7 +260,7 @@ fn expand_includes(
 }
 
 /// "line N: <tag name='x'>" for error messages.
-fn element(doc: &roxmltree::Document, n: roxmltree::Node, _path: &Path) -> String {
+fn element(doc: &roxmltree::Document, n: roxmltree::Node) -> String {
     let pos = doc.text_pos_at(n.range().start);
     match n.attribute("name") {
         Some(name) => format!("line {}: <{} name='{name}'>", pos.row, n.tag_name().name()),
@@ -335,7 +335,7 @@ struct Mjcf<'a, 'i> {
 
 impl<'a, 'i> Mjcf<'a, 'i> {
     fn el(&self, n: roxmltree::Node) -> String {
-        element(self.doc, n, self.path)
+        element(self.doc, n)
     }
 
     fn bad(&self, n: roxmltree::Node, msg: impl Into<String>) -> ModelError {
@@ -371,7 +371,7 @@ impl<'a, 'i> Mjcf<'a, 'i> {
                     other => {
                         return Err(ModelError::invalid(
                             self.path,
-                            element(self.doc, c, self.path),
+                            element(self.doc, c),
                             format!("{attr}='{other}': expected 'true' or 'false'"),
                         ));
                     }
@@ -627,7 +627,6 @@ impl<'a, 'i> Mjcf<'a, 'i> {
         // orientation.
         let mut link_parent = parent;
         let mut at = Vector3::zeros();
-        let mut link_name = name.clone();
         let joint_nodes: Vec<_> = body.children().filter(is_joint).collect();
         for (k, jn) in joint_nodes.iter().enumerate() {
             let a = self.attrs(*jn, &childclass)?;
@@ -751,7 +750,6 @@ impl<'a, 'i> Mjcf<'a, 'i> {
                     .push(this_link.clone());
             }
             at = jpos;
-            link_name = this_link.clone();
             link_parent = Some((this_link, Isometry3::identity()));
         }
         if joint_nodes.is_empty()
@@ -760,7 +758,6 @@ impl<'a, 'i> Mjcf<'a, 'i> {
             self.joints
                 .push(fixed_joint(&format!("{name}_fixed"), plink, &name, ppose));
         }
-        debug_assert_eq!(link_name, name);
         // The link frame is the body frame moved to the last joint's pos.
         let shift = Isometry3::from(Translation3::from(-at));
         let mut link = empty_link(&name);

@@ -266,25 +266,12 @@ pub fn execute_controller(
     controller: &mut dyn crate::refine::Controller,
     record: crate::runner::Recording,
 ) -> Result<ScenarioRun, RunError> {
-    let hand = &sc.hand;
-    let setup_err = |source| RunError::Setup {
-        path: sc.path.clone(),
-        source,
-    };
-    let setup = sc.spec.setup(hand).map_err(setup_err)?;
-    let mut trial = sc.spec.trial(hand).map_err(setup_err)?;
-    trial.record = record;
-    let outcome = crate::runner::run_trial(hand, &setup, &trial, controller).map_err(|source| {
-        RunError::Sim {
-            path: sc.path.clone(),
-            source,
-        }
-    })?;
-    let checks = sc
-        .spec
-        .expect
-        .check(&outcome, &sc.spec.perturbation_times());
-    Ok(ScenarioRun { outcome, checks })
+    run_with(
+        sc,
+        controller,
+        &std::sync::atomic::AtomicBool::new(false),
+        record,
+    )
 }
 
 /// [`execute_until`], keeping of every tick only what `record` asks for (a Monte Carlo
@@ -294,30 +281,54 @@ pub fn execute_with(
     stop: &std::sync::atomic::AtomicBool,
     record: crate::runner::Recording,
 ) -> Result<ScenarioRun, RunError> {
+    let pitches = crate::tactile::pad_pitches(&sc.hand);
+    let mut ctl = sc
+        .spec
+        .controller
+        .name
+        .build(&sc.hand, &pitches, &sc.spec.controller.config());
+    run_with(sc, ctl.as_mut(), stop, record)
+}
+
+/// The scenario's trial under `controller`, its expectations checked.
+fn run_with(
+    sc: &LoadedScenario,
+    controller: &mut dyn crate::refine::Controller,
+    stop: &std::sync::atomic::AtomicBool,
+    record: crate::runner::Recording,
+) -> Result<ScenarioRun, RunError> {
     let hand = &sc.hand;
     let setup_err = |source| RunError::Setup {
         path: sc.path.clone(),
         source,
     };
     let setup = sc.spec.setup(hand).map_err(setup_err)?;
-    let pitches = crate::tactile::pad_pitches(hand);
-    let mut ctl = sc
-        .spec
-        .controller
-        .name
-        .build(hand, &pitches, &sc.spec.controller.config());
     let mut trial = sc.spec.trial(hand).map_err(setup_err)?;
     trial.record = record;
-    let outcome = crate::runner::run_trial_until(hand, &setup, &trial, ctl.as_mut(), stop)
-        .map_err(|source| RunError::Sim {
+    let outcome = crate::runner::run_trial_until(hand, &setup, &trial, controller, stop).map_err(
+        |source| RunError::Sim {
             path: sc.path.clone(),
             source,
-        })?;
+        },
+    )?;
     let checks = sc
         .spec
         .expect
         .check(&outcome, &sc.spec.perturbation_times());
     Ok(ScenarioRun { outcome, checks })
+}
+
+/// A caught panic of a trial of the scenario at `path`, as an error with its message.
+fn panicked(path: &std::path::Path, p: Box<dyn std::any::Any + Send>) -> RunError {
+    let msg = p
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| p.downcast_ref::<String>().cloned())
+        .unwrap_or_default();
+    RunError::Panicked {
+        path: path.to_path_buf(),
+        message: crate::model::one_line(&msg),
+    }
 }
 
 /// [`execute`], with a panic inside the trial turned into an error carrying its message,
@@ -335,17 +346,7 @@ pub fn execute_catching_with(
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         execute_with(sc, &stop, record)
     }))
-    .unwrap_or_else(|p| {
-        let msg = p
-            .downcast_ref::<&str>()
-            .map(|s| s.to_string())
-            .or_else(|| p.downcast_ref::<String>().cloned())
-            .unwrap_or_default();
-        Err(RunError::Panicked {
-            path: sc.path.clone(),
-            message: crate::model::one_line(&msg),
-        })
-    })
+    .unwrap_or_else(|p| Err(panicked(&sc.path, p)))
 }
 
 /// Runs a loaded scenario once per controller, all from one closing phase: the closing
@@ -359,17 +360,6 @@ pub fn execute_controllers(
     controllers: &[crate::refine::ControllerKind],
     record: crate::runner::Recording,
 ) -> Vec<Result<ScenarioRun, RunError>> {
-    let panicked = |p: Box<dyn std::any::Any + Send>| {
-        let msg = p
-            .downcast_ref::<&str>()
-            .map(|s| s.to_string())
-            .or_else(|| p.downcast_ref::<String>().cloned())
-            .unwrap_or_default();
-        RunError::Panicked {
-            path: sc.path.clone(),
-            message: crate::model::one_line(&msg),
-        }
-    };
     let hand = &sc.hand;
     let setup_err = |source| RunError::Setup {
         path: sc.path.clone(),
@@ -387,7 +377,7 @@ pub fn execute_controllers(
         let closed = crate::runner::Trial::close(hand, &setup, &trial, &stop).map_err(sim_err)?;
         Ok((setup, trial, closed))
     }))
-    .unwrap_or_else(|p| Err(panicked(p)));
+    .unwrap_or_else(|p| Err(panicked(&sc.path, p)));
     let Ok((setup, trial, closed)) = prepared else {
         // The closing failed: each controller's own run reports it as it always has.
         return controllers
@@ -427,7 +417,7 @@ pub fn execute_controllers(
                 let checks = spec.expect.check(&outcome, &spec.perturbation_times());
                 Ok(ScenarioRun { outcome, checks })
             }))
-            .unwrap_or_else(|p| Err(panicked(p)))
+            .unwrap_or_else(|p| Err(panicked(&sc.path, p)))
         })
         .collect()
 }
