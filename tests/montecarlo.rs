@@ -446,7 +446,8 @@ fn controllers_sharing_one_closing_phase_match_their_own_runs_bit_for_bit() {
         ControllerKind::Qp,
         ControllerKind::QpLesson,
     ];
-    let shared = execute_controllers(&sc, &controllers, Recording::ALL);
+    let choices = controllers.map(Into::into);
+    let shared = execute_controllers(&sc, &choices, Recording::ALL);
     assert_eq!(shared.len(), controllers.len());
     for (c, run) in controllers.iter().zip(shared) {
         let run = run.unwrap();
@@ -483,4 +484,117 @@ fn the_readme_shows_the_slurm_script_ci_runs() {
         readme.contains(&format!("```sh\n{script}```")),
         "README's Slurm block differs from scripts/slurm/study.sh"
     );
+}
+
+/// Issue 17: a study runs controllers built outside the crate (the Python module's) next to
+/// the built-in ones, a fresh one per trial. A copy of `grip` under another name scores
+/// exactly what the built-in `grip` scores on every trial, for any thread count; a
+/// controller that fails mid-trial is recorded as an error for that trial and controller,
+/// and the others' results do not change.
+#[test]
+fn custom_controllers_pair_with_the_builtins_and_a_failing_one_is_an_error() {
+    use std::sync::Arc;
+    use std::sync::atomic::AtomicBool;
+    use tactile_grasp::model::HandModel;
+    use tactile_grasp::montecarlo::{Progress, RunOptions, Study, TrialRecord};
+    use tactile_grasp::refine::{
+        ControlInput, ControlOutput, Controller, ControllerChoice, ControllerConfig, ControllerKind,
+    };
+
+    /// `grip` that gives up at its third tick.
+    struct FailsAtThirdTick {
+        inner: Box<dyn Controller>,
+        ticks: usize,
+    }
+    impl Controller for FailsAtThirdTick {
+        fn name(&self) -> &'static str {
+            "fails"
+        }
+        fn rate_divisor(&self) -> usize {
+            self.inner.rate_divisor()
+        }
+        fn control(&mut self, input: &ControlInput, delta: &mut [f64]) -> ControlOutput {
+            self.ticks += 1;
+            self.inner.control(input, delta)
+        }
+        fn reset(&mut self) {
+            self.inner.reset()
+        }
+        fn failure(&self) -> Option<String> {
+            (self.ticks >= 3).then(|| "gave up\nat tick 3".to_string())
+        }
+    }
+    let grip = |h: &HandModel, c: &ControllerConfig, _mu: f64| {
+        ControllerKind::Grip.build(h, &tactile_grasp::tactile::pad_pitches(h), c)
+    };
+    let copy = ControllerChoice::custom("grip-copy", Arc::new(grip)).unwrap();
+    let fails = ControllerChoice::custom(
+        "fails",
+        Arc::new(move |h: &HandModel, c: &ControllerConfig, mu: f64| {
+            Box::new(FailsAtThirdTick {
+                inner: grip(h, c, mu),
+                ticks: 0,
+            }) as Box<dyn Controller>
+        }),
+    )
+    .unwrap();
+    let study = Study::load(Path::new(TINY)).unwrap();
+    let run = |controllers: Vec<ControllerChoice>, jobs: usize| {
+        let out = tmp();
+        let opts = RunOptions {
+            trials: 6,
+            seed: 5,
+            jobs,
+            controllers,
+            out: out.clone(),
+            resume: false,
+            shard: None,
+            progress: Progress::Quiet,
+        };
+        tactile_grasp::montecarlo::run(&study, &opts, &AtomicBool::new(false)).unwrap();
+        let text = std::fs::read_to_string(out.join("trials.jsonl")).unwrap();
+        let recs: Vec<TrialRecord> = text
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        (
+            text,
+            recs,
+            std::fs::read_to_string(out.join("summary.json")).unwrap(),
+        )
+    };
+    let all = vec![ControllerKind::Grip.into(), copy.clone(), fails.clone()];
+    let (text1, recs, summary) = run(all.clone(), 1);
+    let (text2, _, _) = run(all, 2);
+    assert!(text1 == text2, "records depend on the thread count");
+    let (_, alone, _) = run(vec![ControllerKind::Grip.into()], 2);
+    let mut valid = 0;
+    for (r, a) in recs.iter().zip(&alone) {
+        if r.invalid.is_some() {
+            continue;
+        }
+        valid += 1;
+        let names: Vec<&str> = r.results.iter().map(|x| x.controller.as_str()).collect();
+        assert_eq!(names, ["grip", "grip-copy", "fails"]);
+        let (g, c, f) = (&r.results[0], &r.results[1], &r.results[2]);
+        assert!(g.outcome.is_some(), "trial {}: {:?}", r.trial, g.error);
+        assert_eq!(g, &a.results[0], "trial {}: grip changed", r.trial);
+        assert_eq!(c.outcome, g.outcome, "trial {}: the copy differs", r.trial);
+        assert_eq!(c.success, g.success);
+        assert!(!f.success && f.outcome.is_none());
+        let e = f.error.as_deref().unwrap();
+        assert!(
+            e.contains("the controller failed: gave up at tick 3") && !e.contains('\n'),
+            "{e}"
+        );
+    }
+    assert!(valid >= 3, "only {valid} valid trials");
+    let s: serde_json::Value = serde_json::from_str(&summary).unwrap();
+    let names: Vec<&str> = s["controllers"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["controller"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["grip", "grip-copy", "fails"]);
 }

@@ -27,3 +27,18 @@ rust = tg.run_scenario("scenarios/slip.toml", controller="grip")
 for name, r in [("python", py), ("rust", rust)]:
     print(f"{name:6s} {r.outcome['result']} {r.outcome['max_slip_mm']:.4f} mm")
 assert py.outcome["max_slip_mm"] == rust.outcome["max_slip_mm"]
+
+# The same controller in a study, paired with the built-in ones on the same draws (a
+# fresh copy of Grip() for every trial).
+import time
+
+study = "scenarios/montecarlo/payload_slip.toml"
+t = time.perf_counter()
+m = tg.montecarlo(study, trials=10, jobs=2, controllers=["grip", "qp", Grip()])
+wall = time.perf_counter() - t
+for c in m["summary"]["controllers"]:
+    print(f"{c['controller']:6s} {c['successes']}/{c['trials']} successes")
+same = all(t["results"][0]["outcome"] == t["results"][2]["outcome"]
+           for t in m["trials"] if "invalid" not in t)
+print(f"Grip() scores what grip scores on every trial: {same} ({wall:.1f} s)")
+assert same

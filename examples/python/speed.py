@@ -1,5 +1,6 @@
 """Issue 17's figures in one run: environment steps per second against the CLI's closed
-loop, and a Python controller's overhead per control tick.
+loop, a Python controller's overhead per control tick, and a study's trials per minute
+with a Python controller against the built-in one it equals.
 python examples/python/speed.py [--rounds 3]"""
 import argparse, json, os, statistics, subprocess, tempfile, time
 import numpy as np
@@ -48,6 +49,14 @@ for _ in range(a.rounds):
             v.step(np.zeros((k, env.n_joints)))
         row[f"vec{k}_env_steps_per_s"] = steps * k / (time.perf_counter() - t)
         v.close()
+    # A study with a Python controller against the built-in one it equals (holding the
+    # targets, as open-loop does), 10 trials of payload_slip.toml on 2 threads each.
+    for name, ctl in (("study_builtin", "open-loop"), ("study_python", Hold())):
+        t = time.perf_counter()
+        tg.montecarlo("scenarios/montecarlo/payload_slip.toml", trials=10, jobs=2,
+                      controllers=[ctl])
+        row[f"{name}_trials_per_min"] = 10 / (time.perf_counter() - t) * 60
+    row["study_python_vs_builtin"] = row["study_python_trials_per_min"] / row["study_builtin_trials_per_min"]
     rows.append(row)
     print(json.dumps({k: round(v, 2) for k, v in rows[-1].items()}), flush=True)
 print("median", json.dumps({k: round(statistics.median(r[k] for r in rows), 2) for k in rows[0]}))

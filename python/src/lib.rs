@@ -104,6 +104,10 @@ struct PyController {
     obj: Py<PyAny>,
     observer: Observer,
     error: Option<PyErr>,
+    /// The error's one-line text (type and message), for [`Controller::failure`].
+    ///
+    /// [`Controller::failure`]: tactile_grasp::refine::Controller::failure
+    error_text: Option<String>,
     /// Wall time inside Python (the call, building the observation and reading Δq), s.
     python_s: f64,
     ticks: u64,
@@ -120,6 +124,7 @@ impl PyController {
             obj,
             observer: Observer::new(hand, cfg, mu),
             error: None,
+            error_text: None,
             python_s: 0.0,
             ticks: 0,
         }
@@ -361,11 +366,17 @@ impl tactile_grasp::refine::Controller for PyController {
             return hold;
         };
         let t = std::time::Instant::now();
-        let dq: PyResult<Vec<f64>> = Python::attach(|py| {
-            let out = self.obj.call_method1(py, "control", (obs.to_dict(py)?,))?;
-            let dq: Vec<f64> = out.extract(py)?;
-            check_dq(&dq, delta.len())?;
-            Ok(dq)
+        let dq: Result<Vec<f64>, (PyErr, String)> = Python::attach(|py| {
+            let call = || -> PyResult<Vec<f64>> {
+                let out = self.obj.call_method1(py, "control", (obs.to_dict(py)?,))?;
+                let dq: Vec<f64> = out.extract(py)?;
+                check_dq(&dq, delta.len())?;
+                Ok(dq)
+            };
+            call().map_err(|e| {
+                let text = e.to_string();
+                (e, text)
+            })
         });
         self.python_s += t.elapsed().as_secs_f64();
         self.ticks += 1;
@@ -374,13 +385,17 @@ impl tactile_grasp::refine::Controller for PyController {
                 delta.copy_from_slice(&dq);
                 stepped(&dq, obs.cost)
             }
-            Err(e) => {
+            Err((e, text)) => {
                 self.error = Some(e);
+                self.error_text = Some(text);
                 hold
             }
         }
     }
     fn reset(&mut self) {}
+    fn failure(&self) -> Option<String> {
+        self.error_text.clone()
+    }
 }
 
 /// What an outside controller's tick did: a step when it changed a target, else a hold.
@@ -607,7 +622,7 @@ impl EnvCore {
                     observer: Observer::new(
                         hand,
                         sc.spec.controller.config(),
-                        sc.spec.controller.mu.unwrap_or(0.8),
+                        sc.spec.controller.prior_mu(),
                     ),
                     truth: truth.clone(),
                     to_env,
@@ -802,13 +817,13 @@ fn run_scenario(
             ),
             Some(obj) => {
                 let cfg = sc.spec.controller.config();
-                let mut ctl =
-                    PyController::new(obj, &sc.hand, cfg, sc.spec.controller.mu.unwrap_or(0.8));
-                let run = tactile_grasp::scenario::execute_controller(&sc, &mut ctl, record)
-                    .map_err(|e| RunError::new_err(e.to_string()))?;
+                let mut ctl = PyController::new(obj, &sc.hand, cfg, sc.spec.controller.prior_mu());
+                let run = tactile_grasp::scenario::execute_controller(&sc, &mut ctl, record);
+                // The controller's own exception, with its type, before the run's error.
                 if let Some(e) = ctl.error.take() {
                     return Err(e);
                 }
+                let run = run.map_err(|e| RunError::new_err(e.to_string()))?;
                 (run, ctl.python_s, ctl.ticks)
             }
         };
@@ -893,8 +908,70 @@ fn columns<'py>(py: Python<'py>, csv: &str) -> PyResult<Bound<'py, PyDict>> {
     Ok(d)
 }
 
+/// A study's controller from Python: a built-in's name, or a Python controller. An object
+/// with `control(obs)` is copied (`copy.deepcopy`) for every trial; any other callable (a
+/// class) is called with no arguments for every trial and must give such an object. Its
+/// name is its `name` attribute when that is a string, else its class's (or the
+/// callable's) `__name__`.
+fn study_controller(
+    py: Python<'_>,
+    i: usize,
+    c: &Bound<'_, PyAny>,
+) -> PyResult<tactile_grasp::refine::ControllerChoice> {
+    use tactile_grasp::refine::ControllerChoice;
+    let bad = |m: String| StudyError::new_err(format!("controllers.{i}: {m}"));
+    if let Ok(name) = c.extract::<String>() {
+        return controller_kind(&name)
+            .map(Into::into)
+            .map_err(|e| bad(e.value(py).to_string()));
+    }
+    // A class has `control` too (unbound): it is a factory, not an instance.
+    let per_trial_copy = !c.is_instance_of::<pyo3::types::PyType>() && c.hasattr("control")?;
+    if !per_trial_copy && !c.is_callable() {
+        return Err(bad(
+            "expected a controller name, an object with a control(obs) method, or a class making one"
+                .into(),
+        ));
+    }
+    let name = match c
+        .getattr("name")
+        .ok()
+        .and_then(|n| n.extract::<String>().ok())
+    {
+        Some(n) => n,
+        None if per_trial_copy => c.get_type().name()?.to_string(),
+        None => c.getattr("__name__")?.extract::<String>()?,
+    };
+    let proto = c.clone().unbind();
+    let deepcopy = py.import("copy")?.getattr("deepcopy")?.unbind();
+    let build = move |hand: &tactile_grasp::model::HandModel,
+                      cfg: &tactile_grasp::refine::ControllerConfig,
+                      mu: f64|
+          -> Box<dyn tactile_grasp::refine::Controller> {
+        let (obj, err) = Python::attach(|py| {
+            let made = if per_trial_copy {
+                deepcopy.call1(py, (proto.clone_ref(py),))
+            } else {
+                proto.call0(py)
+            };
+            match made {
+                Ok(o) => (o, None),
+                Err(e) => (proto.clone_ref(py), Some(e)),
+            }
+        });
+        let mut ctl = PyController::new(obj, hand, cfg.clone(), mu);
+        if let Some(e) = err {
+            ctl.error_text = Some(format!("making the trial's controller: {e}"));
+            ctl.error = Some(e);
+        }
+        Box::new(ctl)
+    };
+    ControllerChoice::custom(name, std::sync::Arc::new(build)).map_err(|e| bad(e.to_string()))
+}
+
 /// Runs a Monte Carlo study (as `tactile-grasp montecarlo`) into `out` (default: a
 /// fresh temporary folder) and returns (summary.json text, trials.jsonl text, the folder).
+/// `controllers` mixes built-in names and Python controllers ([`study_controller`]).
 #[pyfunction]
 #[pyo3(signature = (path, trials=None, seed=None, jobs=None, controllers=None, out=None))]
 fn montecarlo(
@@ -903,21 +980,23 @@ fn montecarlo(
     trials: Option<u64>,
     seed: Option<u64>,
     jobs: Option<usize>,
-    controllers: Option<Vec<String>>,
+    controllers: Option<Vec<Bound<'_, PyAny>>>,
     out: Option<PathBuf>,
 ) -> PyResult<(String, String, String)> {
     use tactile_grasp::montecarlo::{Progress, RunOptions, Study};
     let controllers = controllers
         .map(|v| {
             v.iter()
-                .map(|c| controller_kind(c))
+                .enumerate()
+                .map(|(i, c)| study_controller(py, i, c))
                 .collect::<PyResult<Vec<_>>>()
         })
         .transpose()?;
     py.detach(|| {
         let study = Study::load(&path).map_err(|e| StudyError::new_err(e.to_string()))?;
         let mc = &study.sampler.spec;
-        let controllers = controllers.unwrap_or_else(|| mc.controllers.clone());
+        let controllers =
+            controllers.unwrap_or_else(|| mc.controllers.iter().map(|&k| k.into()).collect());
         tactile_grasp::validate::distinct(&controllers, "controllers")
             .map_err(|e| StudyError::new_err(format!("controllers: {}", e.message)))?;
         if trials == Some(0) {

@@ -117,6 +117,14 @@ def montecarlo(path, trials=None, seed=None, jobs=None, controllers=None, out=No
     one per core) into ``out`` (default a fresh temporary folder). Returns a dict:
     ``summary`` (summary.json), ``trials`` (the records of trials.jsonl, one dict per
     trial with every controller's result) and ``folder``.
+
+    controllers: a list of built-in names (``"qp"``, ``"grip"``, ...) and Python
+        controllers, paired on the same draws: an object with ``control(obs) -> dq`` is
+        copied (``copy.deepcopy``) for every trial, a class (any callable) is called for
+        every trial. Its name in the records is its ``name`` attribute, else its class
+        name (letters, digits, ``_ . -``; not a built-in's name). An exception in a trial
+        makes that trial's result for that controller an error; the study goes on.
+        Python controllers run one at a time (the GIL), the physics in parallel.
     """
     summary, trials_jsonl, folder = _native.montecarlo(
         _path(path),

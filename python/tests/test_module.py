@@ -148,3 +148,50 @@ def test_a_failing_python_controller_raises_after_the_run():
         tg.run_scenario(SLIP, controller=Short())
     with pytest.raises(tg.ScenarioError, match="control"):
         tg.run_scenario(SLIP, controller=42)
+
+
+def test_python_controllers_in_a_study_pair_with_the_built_in_ones():
+    study = os.path.join(ROOT, "tests", "fixtures", "montecarlo", "tiny.toml")
+
+    class NamedGrip(PyGrip):
+        name = "grip-py"
+
+    proto = PyGrip()
+    ctls = ["grip", proto, NamedGrip]
+    m = tg.montecarlo(study, trials=5, seed=5, jobs=2, controllers=ctls)
+    assert proto.calls == 0  # every trial ran its own copy
+    names = [c["controller"] for c in m["summary"]["controllers"]]
+    assert names == ["grip", "PyGrip", "grip-py"]
+    valid = [t for t in m["trials"] if "invalid" not in t]
+    assert len(valid) >= 3
+    for t in valid:
+        g, a, b = t["results"]
+        assert g["outcome"] is not None, g
+        # The Python port scores exactly what the built-in grip scores, trial by trial.
+        for r in (a, b):
+            assert {k: v for k, v in r.items() if k != "controller"} == {
+                k: v for k, v in g.items() if k != "controller"}
+    # Any thread count: the same records.
+    assert tg.montecarlo(study, trials=5, seed=5, jobs=1, controllers=ctls)["trials"] == m["trials"]
+
+    class Boom:
+        def control(self, obs):
+            raise KeyError("no such thing")
+
+    m = tg.montecarlo(study, trials=3, seed=5, jobs=2, controllers=["open-loop", Boom()])
+    for t in m["trials"]:
+        if "invalid" not in t:
+            ol, boom = t["results"]
+            assert ol["outcome"] is not None
+            assert boom["success"] is False and boom["outcome"] is None
+            assert "the controller failed: KeyError: 'no such thing'" in boom["error"]
+
+    class Qp(PyGrip):
+        name = "qp"
+
+    with pytest.raises(tg.StudyError, match=r"controllers\.1: controller name 'qp'"):
+        tg.montecarlo(study, trials=1, controllers=["grip", Qp()])
+    with pytest.raises(tg.StudyError, match=r"controllers\.0: expected a controller name"):
+        tg.montecarlo(study, trials=1, controllers=[42])
+    with pytest.raises(tg.StudyError, match="listed twice"):
+        tg.montecarlo(study, trials=1, controllers=[PyGrip(), PyGrip()])

@@ -18,7 +18,7 @@
 pub mod stats;
 
 use crate::model::HandModel;
-use crate::refine::ControllerKind;
+use crate::refine::ControllerChoice;
 use crate::scenario::{LoadedScenario, ParamSpec, Sampler, ScenarioError};
 use crate::validate::FieldError;
 use serde::{Deserialize, Serialize};

@@ -22,7 +22,7 @@ pub struct TrialRecord {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct ControllerResult {
     /// The controller.
-    pub controller: ControllerKind,
+    pub controller: String,
     /// Every `[expect]` check passed (held, when the scenario has none); false on error.
     pub success: bool,
     /// What happened (absent when the trial could not run).

@@ -24,7 +24,7 @@ pub struct RunOptions {
     /// Worker threads (>= 1).
     pub jobs: usize,
     /// Controllers, in order.
-    pub controllers: Vec<ControllerKind>,
+    pub controllers: Vec<ControllerChoice>,
     /// Output folder.
     pub out: PathBuf,
     /// Continue the run in `out`.

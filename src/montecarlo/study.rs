@@ -52,7 +52,7 @@ pub struct StudyInfo {
     /// Trials in the whole study.
     pub trials: u64,
     /// Controllers, in order.
-    pub controllers: Vec<ControllerKind>,
+    pub controllers: Vec<String>,
     /// The sampled parameters.
     pub params: Vec<ParamSpec>,
     /// Bins per robustness curve.
@@ -121,7 +121,11 @@ impl Study {
             scenario_hash: self.hash.clone(),
             seed: opts.seed,
             trials: opts.trials,
-            controllers: opts.controllers.clone(),
+            controllers: opts
+                .controllers
+                .iter()
+                .map(|c| c.name().to_string())
+                .collect(),
             params: self.sampler.spec.params.clone(),
             bins: self.sampler.spec.bins,
             shard: opts.shard,
@@ -130,7 +134,7 @@ impl Study {
     }
 
     /// Runs trial `i` under every controller.
-    pub fn run_trial(&self, seed: u64, i: u64, controllers: &[ControllerKind]) -> TrialRecord {
+    pub fn run_trial(&self, seed: u64, i: u64, controllers: &[ControllerChoice]) -> TrialRecord {
         let d = self.sampler.draw(seed, i);
         let params = self
             .sampler
@@ -170,7 +174,7 @@ impl Study {
             crate::runner::Recording::default(),
         );
         for (c, run) in controllers.iter().zip(runs) {
-            rec.results.push(controller_result(*c, &starts, run));
+            rec.results.push(controller_result(c.name(), &starts, run));
         }
         rec
     }
@@ -182,13 +186,13 @@ pub(super) fn fin(x: f64) -> Option<f64> {
 
 /// What one controller's run of a trial scores; `starts` are the perturbation times.
 pub(super) fn controller_result(
-    name: ControllerKind,
+    name: &str,
     starts: &[f64],
     run: Result<crate::scenario::ScenarioRun, crate::scenario::RunError>,
 ) -> ControllerResult {
     match run {
         Err(e) => ControllerResult {
-            controller: name,
+            controller: name.to_string(),
             success: false,
             outcome: None,
             error: Some(crate::model::one_line(&e.to_string())),
@@ -212,7 +216,7 @@ pub(super) fn controller_result(
                 failed.is_empty()
             };
             ControllerResult {
-                controller: name,
+                controller: name.to_string(),
                 success,
                 error: o.diverged.then(|| "the physics diverged".to_string()),
                 outcome: Some(TrialMetrics {

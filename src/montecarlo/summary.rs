@@ -7,7 +7,7 @@ use super::*;
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct ControllerStats {
     /// The controller.
-    pub controller: ControllerKind,
+    pub controller: String,
     /// Valid trials.
     pub trials: u64,
     /// Trials that met every expectation.
@@ -48,9 +48,9 @@ pub struct ControllerStats {
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct PairStats {
     /// First controller.
-    pub a: ControllerKind,
+    pub a: String,
     /// Second controller.
-    pub b: ControllerKind,
+    pub b: String,
     /// Both succeeded.
     pub both: u64,
     /// Only `a` succeeded.
@@ -97,7 +97,7 @@ pub struct Curve {
     /// The bins.
     pub bins: Vec<BinEdge>,
     /// Per controller: counts per bin.
-    pub controllers: Vec<(ControllerKind, Vec<BinCount>)>,
+    pub controllers: Vec<(String, Vec<BinCount>)>,
 }
 
 /// The statistics of a study (`summary.json`): a pure function of the study description
@@ -193,7 +193,7 @@ pub fn summarize(info: &StudyInfo, records: &[&TrialRecord]) -> Summary {
             let outs: Vec<&TrialMetrics> = rs.iter().filter_map(|r| r.outcome.as_ref()).collect();
             let first_p = |m: &TrialMetrics| m.recovered_after.first().copied();
             ControllerStats {
-                controller: *name,
+                controller: name.clone(),
                 trials: n,
                 successes: k,
                 rate: if n > 0 { k as f64 / n as f64 } else { 0.0 },
@@ -240,8 +240,8 @@ pub fn summarize(info: &StudyInfo, records: &[&TrialRecord]) -> Summary {
             }
             let n = valid.len().max(1) as f64;
             paired.push(PairStats {
-                a: info.controllers[a],
-                b: info.controllers[b],
+                a: info.controllers[a].clone(),
+                b: info.controllers[b].clone(),
                 both,
                 only_a: oa,
                 only_b: ob,
@@ -280,7 +280,7 @@ pub fn summarize(info: &StudyInfo, records: &[&TrialRecord]) -> Summary {
                             ci95: wilson(k, n, Z95).into(),
                         })
                         .collect();
-                    (*name, counts)
+                    (name.clone(), counts)
                 })
                 .collect();
             Curve {

@@ -6,6 +6,7 @@
 //! current joint targets, contact estimates and the plan. Nothing else: no world, no ground truth. It
 //! returns a change of the joint targets and what it did.
 
+mod choice;
 mod controllers;
 mod cost;
 mod force;
@@ -14,6 +15,7 @@ mod grasp_map;
 mod kind;
 mod qp;
 
+pub use choice::{BadControllerName, BuildController, ControllerChoice};
 pub use controllers::{
     ControllerConfig, Decision, GradientController, GripController, OpenLoop, QpController,
     dq_bounds, projected_gradient_step,
@@ -112,4 +114,10 @@ pub trait Controller: Send {
     fn control(&mut self, input: &ControlInput, delta: &mut [f64]) -> ControlOutput;
     /// Forgets all state (a new trial).
     fn reset(&mut self);
+    /// Why the controller stopped working, if it did (default: never). A controller from
+    /// outside the crate whose code failed (a Python exception) holds from then on and says
+    /// so here; the run then reports an error instead of an outcome.
+    fn failure(&self) -> Option<String> {
+        None
+    }
 }

@@ -261,10 +261,10 @@ impl Scenario {
             .enumerate()
             .map(|(i, o)| to_object(o).map_err(|e| e.under(&format!("extra_objects.{i}"))))
             .collect::<Result<Vec<_>, _>>()?;
-        let mut estimator = EstimatorConfig::default();
-        if let Some(mu) = self.controller.mu {
-            estimator.mu = mu;
-        }
+        let mut estimator = EstimatorConfig {
+            mu: self.controller.prior_mu(),
+            ..Default::default()
+        };
         // The robot knows its sensor's noise from the datasheet: pressures below 3 σ are
         // not contact (otherwise rectified noise over every taxel reads as force).
         let sensor = self.sensor.model();

@@ -235,6 +235,15 @@ pub enum RunError {
         /// What it refused.
         source: crate::sim::SimError,
     },
+    /// The controller failed (an outside controller's code raised); the trial held from
+    /// then on and its outcome is not reported.
+    #[error("{}: the controller failed: {message}", path.display())]
+    Controller {
+        /// The scenario file.
+        path: PathBuf,
+        /// Why, on one line.
+        message: String,
+    },
     /// The trial panicked (a bug, or an engine failure not caught earlier).
     #[error("{}: the trial panicked: {message}", path.display())]
     Panicked {
@@ -311,6 +320,21 @@ fn run_with(
             source,
         },
     )?;
+    scored(sc, controller, outcome)
+}
+
+/// A finished trial's run: its expectations checked, or the controller's failure.
+fn scored(
+    sc: &LoadedScenario,
+    controller: &dyn crate::refine::Controller,
+    outcome: crate::runner::TrialOutcome,
+) -> Result<ScenarioRun, RunError> {
+    if let Some(message) = controller.failure() {
+        return Err(RunError::Controller {
+            path: sc.path.clone(),
+            message: crate::model::one_line(&message),
+        });
+    }
     let checks = sc
         .spec
         .expect
@@ -357,7 +381,7 @@ pub fn execute_catching_with(
 /// fails, each controller is run on its own, to report it as that would.
 pub fn execute_controllers(
     sc: &LoadedScenario,
-    controllers: &[crate::refine::ControllerKind],
+    controllers: &[crate::refine::ControllerChoice],
     record: crate::runner::Recording,
 ) -> Vec<Result<ScenarioRun, RunError>> {
     let hand = &sc.hand;
@@ -370,6 +394,9 @@ pub fn execute_controllers(
         source,
     };
     let stop = std::sync::atomic::AtomicBool::new(false);
+    let pitches = crate::tactile::pad_pitches(hand);
+    let cfg = sc.spec.controller.config();
+    let mu = sc.spec.controller.prior_mu();
     let prepared = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         let setup = sc.spec.setup(hand).map_err(setup_err)?;
         let mut trial = sc.spec.trial(hand).map_err(setup_err)?;
@@ -383,27 +410,19 @@ pub fn execute_controllers(
         return controllers
             .iter()
             .map(|c| {
-                let mut one = LoadedScenario {
-                    path: sc.path.clone(),
-                    spec: sc.spec.clone(),
-                    hand: sc.hand.clone(),
-                };
-                one.spec.controller.name = *c;
-                execute_catching_with(&one, record)
+                std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    let mut ctl = c.build(hand, &pitches, &cfg, mu);
+                    run_with(sc, ctl.as_mut(), &stop, record)
+                }))
+                .unwrap_or_else(|p| Err(panicked(&sc.path, p)))
             })
             .collect();
     };
-    let pitches = crate::tactile::pad_pitches(hand);
     controllers
         .iter()
         .map(|c| {
             std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                let mut spec = sc.spec.clone();
-                spec.controller.name = *c;
-                let mut ctl = spec
-                    .controller
-                    .name
-                    .build(hand, &pitches, &spec.controller.config());
+                let mut ctl = c.build(hand, &pitches, &cfg, mu);
                 let mut t = crate::runner::Trial::from_closed(
                     hand,
                     &setup,
@@ -414,8 +433,7 @@ pub fn execute_controllers(
                 .map_err(sim_err)?;
                 while t.step().map_err(sim_err)? {}
                 let outcome = t.finish();
-                let checks = spec.expect.check(&outcome, &spec.perturbation_times());
-                Ok(ScenarioRun { outcome, checks })
+                scored(sc, ctl.as_ref(), outcome)
             }))
             .unwrap_or_else(|p| Err(panicked(&sc.path, p)))
         })

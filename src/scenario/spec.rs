@@ -1,7 +1,6 @@
 //! The scenario schema. Units: m, kg, s, N, rad, Pa.
 
 use super::ExpectSpec;
-#[cfg(doc)]
 use crate::estimate::EstimatorConfig;
 use crate::grasp::HoldTest;
 use crate::refine::{ControllerConfig, ControllerKind};
@@ -446,6 +445,12 @@ pub struct ControllerSpec {
 }
 
 impl ControllerSpec {
+    /// The prior friction belief μ̂ the estimator starts from (`mu`, else
+    /// [`EstimatorConfig::mu`]'s default).
+    pub fn prior_mu(&self) -> f64 {
+        self.mu.unwrap_or_else(|| EstimatorConfig::default().mu)
+    }
+
     /// The controller settings (defaults with the overrides applied).
     pub fn config(&self) -> ControllerConfig {
         let mut c = ControllerConfig::default();

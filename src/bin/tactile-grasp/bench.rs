@@ -243,7 +243,7 @@ pub fn run(a: Args) -> Result<bool, CliError> {
                     trials,
                     seed: 1,
                     jobs,
-                    controllers: vec![ControllerKind::OpenLoop, ControllerKind::Qp],
+                    controllers: vec![ControllerKind::OpenLoop.into(), ControllerKind::Qp.into()],
                     out: out.clone(),
                     resume: false,
                     shard: None,

@@ -79,7 +79,7 @@ pub fn run(a: Args) -> Result<bool, CliError> {
         jobs: a
             .jobs
             .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
-        controllers,
+        controllers: controllers.into_iter().map(Into::into).collect(),
         out: out.clone(),
         resume: a.resume,
         shard: a.shard,
