@@ -31,6 +31,7 @@ __all__ = [
     "load_hand",
     "validate",
     "ScenarioResult",
+    "Trial",
     "TactileGraspError",
     "HandError",
     "ScenarioError",
@@ -139,6 +140,57 @@ def montecarlo(path, trials=None, seed=None, jobs=None, controllers=None, out=No
         "trials": [json.loads(l) for l in trials_jsonl.splitlines() if l.strip()],
         "folder": folder,
     }
+
+
+class Trial:
+    """One trial of a scenario stepped from Python at the control rate: a controller loop
+    you write yourself.
+
+        t = tg.Trial("scenarios/slip.toml", seed=1)
+        while not t.done:
+            t.step(my_controller(t.obs))       # dq: one value per joint, rad
+        t.summary["outcome"]["result"]         # scoring, after the trial only
+
+    The closing phase runs on construction; ``obs`` is then the first control tick's
+    observation, the dict a Python controller's ``control(obs)`` gets (estimates, taxel
+    readings, joint state and limits, the tick's dq bounds, contact Jacobians, the plan,
+    the settings), never the ground truth. ``step(dq)`` changes the joint targets by dq
+    (clipped to the tick's bounds) and runs one control period to the next tick. When the
+    trial ends, ``done`` is true, ``obs`` is None and ``summary`` is summary.json as a dict:
+    the ground truth (outcome, true slip, margins) reaches Python only then. The trial runs
+    on its own thread; ``close()`` stops it early.
+    """
+
+    def __init__(self, scenario, seed=None):
+        self._core = _native.EnvCore(_path(scenario))
+        self._obs, _ = self._core.reset(seed)  # the tick's truth is dropped here
+        self.summary = None
+
+    @property
+    def obs(self):
+        """The current control tick's observation (None once the trial has ended)."""
+        return self._obs
+
+    @property
+    def done(self):
+        """Whether the trial has ended."""
+        return self.summary is not None
+
+    def step(self, dq):
+        """Applies dq (n finite values, rad, clipped to ``obs["lo"]``/``obs["hi"]``) and
+        runs to the next control tick; returns the new observation (None at the end)."""
+        if self.done:
+            raise RunError("the trial has ended")
+        dq = np.clip(np.asarray(dq, dtype=np.float64), self._obs["lo"], self._obs["hi"])
+        obs, _, end = self._core.step(dq.tolist())
+        self._obs = obs
+        if end is not None:
+            self.summary = json.loads(end)
+        return obs
+
+    def close(self):
+        """Stops the trial if it is still running."""
+        self._core.close()
 
 
 def load_hand(path):

@@ -195,3 +195,19 @@ def test_python_controllers_in_a_study_pair_with_the_built_in_ones():
         tg.montecarlo(study, trials=1, controllers=[42])
     with pytest.raises(tg.StudyError, match="listed twice"):
         tg.montecarlo(study, trials=1, controllers=[PyGrip(), PyGrip()])
+
+
+def test_a_trial_stepped_from_python_equals_the_same_controller_run_by_run_scenario():
+    t = tg.Trial(SLIP)
+    ctl, ticks = PyGrip(), 0
+    assert not t.done and t.summary is None
+    assert not {"truth", "object_pose", "displacement", "true_margin"} & set(t.obs)
+    while not t.done:
+        t.step(ctl.control(t.obs))
+        ticks += 1
+    assert t.obs is None and ticks == 200
+    ref = tg.run_scenario(SLIP, controller=PyGrip())
+    for k in ["result", "max_slip_mm", "max_contact_slip_mm", "controller_statuses"]:
+        assert t.summary["outcome"][k] == ref.outcome[k], k
+    with pytest.raises(tg.RunError, match="ended"):
+        t.step(np.zeros(12))
