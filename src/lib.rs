@@ -28,6 +28,8 @@ pub mod pool;
 pub mod probe;
 pub mod quality;
 pub mod refine;
+#[cfg(feature = "replay")]
+pub mod replay;
 pub mod report;
 pub mod runner;
 pub mod scenario;

@@ -135,6 +135,17 @@ fn series_plot(
     png(&svg, path)
 }
 
+/// A taxel's colour at pressure `t` of the scale's top (clamped to [0, 1]): light grey (no
+/// pressure, shows the pad) to dark red.
+pub(crate) fn pressure_rgb(t: f64) -> [u8; 3] {
+    let t = t.clamp(0.0, 1.0);
+    [
+        (235.0 - 40.0 * t) as u8,
+        (235.0 - 215.0 * t) as u8,
+        (235.0 - 230.0 * t) as u8,
+    ]
+}
+
 /// Writes `margins.png`, `forces.png` and (with recorded taxels) `taxels.png` into `dir`.
 pub fn write_plots(
     dir: &Path,
@@ -277,13 +288,8 @@ fn taxel_maps(
                     for j in 0..cols {
                         let v = f.get(i * cols + j).copied().unwrap_or(f32::NAN);
                         let c = if v.is_finite() {
-                            let t = (v / vmax).clamp(0.0, 1.0) as f64;
-                            // Light grey (no pressure, shows the pad) → dark red.
-                            RGBColor(
-                                (235.0 - 40.0 * t) as u8,
-                                (235.0 - 215.0 * t) as u8,
-                                (235.0 - 230.0 * t) as u8,
-                            )
+                            let [r, g, b] = pressure_rgb((v / vmax) as f64);
+                            RGBColor(r, g, b)
                         } else {
                             RGBColor(150, 150, 150)
                         };

@@ -196,11 +196,11 @@ pub fn read_trimesh(path: &Path, scale: Vector3<f64>) -> Result<Hull, MeshError>
     Ok((vertices, faces))
 }
 
-/// Convex hull of a point set. Errors when the points do not span a volume (fewer than
-/// four points, coplanar or collinear points).
 /// Hull vertices and outward triangles.
 pub type Hull = (Vec<Point3<f64>>, Vec<[u32; 3]>);
 
+/// Convex hull of a point set. Errors when the points do not span a volume (fewer than
+/// four points, coplanar or collinear points).
 pub fn convex_hull(points: &[Point3<f64>]) -> Result<Hull, MeshError> {
     if points.len() < 4 {
         return Err(MeshError::Degenerate(format!(

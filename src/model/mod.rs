@@ -32,7 +32,7 @@ pub use hand::{
 pub use hand::{DEFAULT_DENSITY, Origin, SENSING_DEPTH, SENSING_EDGE, line_col, rpy_isometry};
 pub use inertia::Inertial;
 pub use kinematics::{Kinematics, LinkPoses};
-pub use mesh::MeshError;
+pub use mesh::{MeshError, convex_hull, read_trimesh};
 
 use nalgebra::{DVector, Isometry3, Unit, Vector3};
 use std::collections::BTreeMap;
@@ -88,8 +88,38 @@ pub struct Body {
     pub parent: Option<usize>,
     /// Collision shapes in the body frame.
     pub shapes: Vec<CollisionShape>,
+    /// Visual geometry in the body frame (URDF `<visual>`; empty from MJCF): for replays
+    /// only, never simulated.
+    pub visuals: Vec<Visual>,
     /// Mass properties in the body frame.
     pub inertial: Inertial,
+}
+
+/// One piece of a body's visual geometry (a URDF `<visual>`).
+#[derive(Clone, Debug)]
+pub struct Visual {
+    /// The URDF link it came from.
+    pub link: String,
+    /// Pose in the body frame.
+    pub origin: Isometry3<f64>,
+    /// Its shape.
+    pub geometry: VisualGeometry,
+    /// Its colour, RGBA in [0, 1] (`None`: none given).
+    pub rgba: Option<[f32; 4]>,
+}
+
+/// The shape of a [`Visual`].
+#[derive(Clone, Debug)]
+pub enum VisualGeometry {
+    /// A primitive (box, sphere, cylinder or capsule).
+    Primitive(Geometry),
+    /// A mesh file, read when a replay is written (not when the hand loads).
+    Mesh {
+        /// The resolved file.
+        path: std::path::PathBuf,
+        /// Scale along x, y, z.
+        scale: Vector3<f64>,
+    },
 }
 
 /// Where a URDF link sits in the reduced tree.

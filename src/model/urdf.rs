@@ -6,7 +6,7 @@ use super::inertia::{self, Inertial};
 use super::mesh;
 use super::{
     Actuator, Body, CollisionShape, Geometry, HandDescription, HandModel, Joint, JointKind,
-    LinkFrame, ModelError, Pad,
+    LinkFrame, ModelError, Pad, Visual, VisualGeometry,
 };
 use nalgebra::{DVector, Isometry3, Matrix3, Unit, Vector3};
 use std::collections::{BTreeMap, HashMap};
@@ -68,6 +68,8 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
 
     // Per-link collision shapes and mass properties, in the link frame.
     let mut link_shapes: HashMap<&str, Vec<(Isometry3<f64>, Geometry)>> = HashMap::new();
+    let mut link_visuals: HashMap<&str, Vec<(Isometry3<f64>, VisualGeometry, Option<[f32; 4]>)>> =
+        HashMap::new();
     let mut link_inertial: HashMap<&str, Inertial> = HashMap::new();
     let mut computed_inertial = Vec::new();
     let mut degenerate_inertial = Vec::new();
@@ -105,16 +107,48 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
                 (g, _) => shapes.push((origin, geometry(g, path, &desc.packages, &el)?)),
             }
         }
+        let mut visuals = Vec::new();
         for (vi, v) in link.visual.iter().enumerate() {
-            if let urdf_rs::Geometry::Mesh { filename, .. } = &v.geometry
-                && let Err(e) = resolve_mesh_path(filename, path, &desc.packages)
-            {
-                warnings.push(format!(
-                    "{}: {el} <visual> #{vi}: {e} (visual geometry is not simulated)",
-                    path.display()
-                ));
+            let origin = rpy_isometry(v.origin.xyz.0, v.origin.rpy.0);
+            // A material by name only refers to one of the robot's.
+            let rgba = v.material.as_ref().and_then(|m| {
+                m.color
+                    .as_ref()
+                    .or_else(|| {
+                        robot
+                            .materials
+                            .iter()
+                            .find(|g| g.name == m.name)
+                            .and_then(|g| g.color.as_ref())
+                    })
+                    .map(|c| c.rgba.0.map(|x| x as f32))
+            });
+            let geometry = match &v.geometry {
+                urdf_rs::Geometry::Mesh { filename, scale } => {
+                    match resolve_mesh_path(filename, path, &desc.packages) {
+                        Ok(file) => Some(VisualGeometry::Mesh {
+                            path: file,
+                            scale: Vector3::from(scale.as_ref().map(|s| s.0).unwrap_or([1.0; 3])),
+                        }),
+                        Err(e) => {
+                            warnings.push(format!(
+                                "{}: {el} <visual> #{vi}: {e} (visual geometry is not simulated)",
+                                path.display()
+                            ));
+                            None
+                        }
+                    }
+                }
+                // A bad visual primitive only loses its replay.
+                g => geometry(g, path, &desc.packages, &el)
+                    .ok()
+                    .map(VisualGeometry::Primitive),
+            };
+            if let Some(g) = geometry {
+                visuals.push((origin, g, rgba));
             }
         }
+        link_visuals.insert(link.name.as_str(), visuals);
         let i = &link.inertial;
         let m = i.mass.value;
         let t = &i.inertia;
@@ -270,6 +304,7 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
         name: tree.root.to_string(),
         parent: None,
         shapes: Vec::new(),
+        visuals: Vec::new(),
         inertial: Inertial::zero(),
     });
     // Stack entries: (link, body it joins or None for a new body, offset, pending joint).
@@ -287,6 +322,7 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
                     name: link.to_string(),
                     parent: Some(parent),
                     shapes: Vec::new(),
+                    visuals: Vec::new(),
                     inertial: Inertial::zero(),
                 });
                 bodies.len() - 1
@@ -299,6 +335,14 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
                 link: link.to_string(),
                 origin: offset * o,
                 geometry: g.clone(),
+            });
+        }
+        for (o, g, rgba) in &link_visuals[link] {
+            bodies[body].visuals.push(Visual {
+                link: link.to_string(),
+                origin: offset * o,
+                geometry: g.clone(),
+                rgba: *rgba,
             });
         }
         let inert = link_inertial[link].transformed(&offset);

@@ -7,10 +7,12 @@
 
 mod accum;
 mod closing;
+mod frame;
 mod outcome;
 mod trial;
 
 pub use crate::timeline::Perturbation;
+pub use frame::{Frame, FrameContact, FramePad, FrameRate, Replay};
 pub use outcome::{HoldFigures, QualityFigures, SqueezeFigures, TickRecord, TrialOutcome};
 pub use trial::{ClosedGrasp, TickObserver, TickTruth, Trial};
 
@@ -41,6 +43,9 @@ pub struct Recording {
     /// [`TickRecord::quality_estimated`] and [`TickRecord::quality_true`]
     /// (`timeseries.csv`). Costs 1–3 ms a tick, 20–45 times the tick's own work.
     pub quality: bool,
+    /// Replay frames ([`TrialOutcome::replay`]): every body's pose and the true contacts,
+    /// after every physics step or at every control tick (`None`: none, the default).
+    pub frames: Option<FrameRate>,
 }
 
 impl Recording {
@@ -48,11 +53,13 @@ impl Recording {
     pub const SCENARIO: Recording = Recording {
         taxels: true,
         quality: false,
+        frames: None,
     };
-    /// Everything.
+    /// The taxels and the per-tick ε (`scenario --quality`); no replay frames.
     pub const ALL: Recording = Recording {
         taxels: true,
         quality: true,
+        frames: None,
     };
 }
 

@@ -174,6 +174,8 @@ pub struct TrialOutcome {
     pub taxel_shape: (usize, usize),
     /// Rows and columns of each pad's grid.
     pub taxel_grids: Vec<(usize, usize)>,
+    /// With [`super::Recording::frames`]: the replay frames and the plan.
+    pub replay: Option<super::Replay>,
 }
 
 impl TrialOutcome {

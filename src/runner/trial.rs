@@ -78,6 +78,7 @@ pub struct Trial<'a> {
     diverged: bool,
     taxels: Vec<f32>,
     taxel_shear: Vec<f32>,
+    frames: Vec<super::Frame>,
     max_taxels: usize,
     perturb_times: Vec<f64>,
     settle_windows: Vec<(f64, f64)>,
@@ -289,6 +290,7 @@ impl<'a> Trial<'a> {
                 Vec::new()
             },
             taxel_shear: Vec::new(),
+            frames: Vec::new(),
             max_taxels,
             perturb_times,
             settle_windows,
@@ -346,11 +348,24 @@ impl<'a> Trial<'a> {
             return Ok(false);
         };
         let slip = self.sense(stepped_at);
+        let tick = (i + 1) % self.rate == 0;
+        if let Some(rate) = self.cfg.record.frames
+            && (tick || rate == super::FrameRate::Physics)
+        {
+            self.frames.push(super::Frame::of(
+                &self.world,
+                &self.truth,
+                t + dt,
+                i,
+                tick,
+                self.hand.bodies.len(),
+            ));
+        }
         if slip > self.cfg.outcome.stop_distance {
             self.gone = true;
             return Ok(false);
         }
-        if (i + 1) % self.rate == 0 {
+        if tick {
             if let Some(f) = self.observer.as_mut() {
                 let (mut margin, mut touching) = (f64::INFINITY, 0);
                 for (p, pc) in self.truth.pads.iter().enumerate() {
@@ -688,6 +703,12 @@ impl<'a> Trial<'a> {
             control_time: self.control_time,
             taxels: self.taxels,
             taxel_shear: self.taxel_shear,
+            replay: self.cfg.record.frames.map(|rate| super::Replay {
+                rate,
+                frames: self.frames,
+                plan: self.plan.clone(),
+                object: self.obj,
+            }),
             taxel_shape: (pads, self.max_taxels),
             taxel_grids: self
                 .tactile

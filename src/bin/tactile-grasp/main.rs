@@ -13,6 +13,7 @@ mod hold;
 mod interrupt;
 mod merge;
 mod montecarlo;
+mod replay;
 mod scenario;
 mod validate;
 

@@ -27,6 +27,15 @@ pub struct Args {
     /// times longer.
     #[arg(long)]
     quality: bool,
+    /// Also write a 3D replay (a Rerun recording; default <run directory>/replay.rrd; open
+    /// it with `rerun FILE`). Needs the `replay` feature (`cargo build --release --features
+    /// replay`).
+    #[arg(long, value_name = "PATH", num_args = 0..=1)]
+    record: Option<Option<PathBuf>>,
+    /// How often the replay keeps every body's pose: at every control tick (default) or
+    /// after every physics step.
+    #[arg(long, value_enum, default_value_t = crate::replay::FrameRateArg::Control, requires = "record")]
+    record_rate: crate::replay::FrameRateArg,
 }
 
 pub fn run(a: Args) -> Result<bool, CliError> {
@@ -46,16 +55,23 @@ pub fn run(a: Args) -> Result<bool, CliError> {
     let dir = a.out.unwrap_or_else(|| {
         PathBuf::from("runs").join(format!("{stem}-{}", loaded.spec.controller.name))
     });
+    let replay = a
+        .record
+        .map(|p| p.unwrap_or_else(|| dir.join("replay.rrd")));
+    crate::replay::available(replay.is_some())?;
     tactile_grasp::report::prepare_dir(&dir)?;
     for w in &loaded.hand.warnings {
         eprintln!("warning: {w}");
     }
     interrupt::install("scenario", "writing what has run");
-    let record = if a.quality {
+    let mut record = if a.quality {
         tactile_grasp::runner::Recording::ALL
     } else {
         tactile_grasp::runner::Recording::SCENARIO
     };
+    if replay.is_some() {
+        record.frames = Some(a.record_rate.into());
+    }
     let run = sc::execute_with(&loaded, &interrupt::STOP, record)?;
     let summary = tactile_grasp::report::summary(&path, &loaded.spec, &run.outcome, &run.checks);
     tactile_grasp::report::write_run(&dir, &summary, &run.outcome)?;
@@ -69,6 +85,15 @@ pub fn run(a: Args) -> Result<bool, CliError> {
         eprintln!("warning: {}: plots not written: {e}", dir.display());
     }
     print_summary(&path, &loaded, &run, &dir);
+    if let Some(file) = &replay {
+        crate::replay::write(
+            file,
+            &loaded,
+            &run.outcome,
+            format!("{} with {}", path.display(), run.outcome.controller),
+            Vec::new(),
+        )?;
+    }
     if run.outcome.interrupted || interrupt::STOP.load(Ordering::SeqCst) {
         eprintln!(
             "scenario: stopped at t = {:.3} s of {} s; the outputs in {} are marked incomplete",
