@@ -139,7 +139,9 @@ pub fn summary(
 /// The per-tick CSV.
 pub fn timeseries_csv(o: &TrialOutcome) -> String {
     let pads = if o.ticks.is_empty() { 0 } else { o.pads };
-    let mut s = String::from("time_s,slip_mm,min_true_margin_n,cost,dq_norm_rad,status");
+    let mut s = String::from(
+        "time_s,slip_mm,min_true_margin_n,cost,dq_norm_rad,status,obj_x_m,obj_y_m,obj_z_m,obj_qw,obj_qx,obj_qy,obj_qz",
+    );
     for p in 0..pads {
         for c in [
             "fn_est_n",
@@ -174,6 +176,11 @@ pub fn timeseries_csv(o: &TrialOutcome) -> String {
             t.cost,
             t.dq_norm,
             t.status.name()
+        ));
+        let (p, q) = (&t.object_pose.translation.vector, t.object_pose.rotation.quaternion());
+        s.push_str(&format!(
+            ",{:.7},{:.7},{:.7},{:.7},{:.7},{:.7},{:.7}",
+            p.x, p.y, p.z, q.w, q.i, q.j, q.k
         ));
         for (e, r) in o.estimates(k).iter().zip(o.errors(k)) {
             s.push_str(&format!(

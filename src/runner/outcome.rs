@@ -15,6 +15,9 @@ pub struct TickRecord {
     pub time: f64,
     /// Object displacement in the palm frame since t = 0, m.
     pub slip: f64,
+    /// The grasped object's pose in the world (ground truth; `timeseries.csv`'s `obj_*`
+    /// columns, m and a unit quaternion).
+    pub object_pose: nalgebra::Isometry3<f64>,
     /// Minimum true friction margin over the planned pads in contact, N (NaN-free: 0
     /// when no pad touches).
     pub min_true_margin: f64,

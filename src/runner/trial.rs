@@ -547,6 +547,7 @@ impl<'a> Trial<'a> {
         self.ticks.push(TickRecord {
             time,
             slip,
+            object_pose: self.world.object_pose(self.obj),
             min_true_margin,
             cost: out.cost,
             dq_norm: self.dq.iter().map(|v| v * v).sum::<f64>().sqrt(),
