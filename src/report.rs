@@ -177,7 +177,10 @@ pub fn timeseries_csv(o: &TrialOutcome) -> String {
             t.dq_norm,
             t.status.name()
         ));
-        let (p, q) = (&t.object_pose.translation.vector, t.object_pose.rotation.quaternion());
+        let (p, q) = (
+            &t.object_pose.translation.vector,
+            t.object_pose.rotation.quaternion(),
+        );
         s.push_str(&format!(
             ",{:.7},{:.7},{:.7},{:.7},{:.7},{:.7},{:.7}",
             p.x, p.y, p.z, q.w, q.i, q.j, q.k

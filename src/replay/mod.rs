@@ -341,18 +341,134 @@ fn log_all(
             &rerun::TextLog::new(format!("{ev:?}")).with_level(rerun::TextLogLevel::WARN),
         )?;
     }
-    // Taxel positions on each pad, in its body frame.
-    let layouts: Vec<Vec<[f32; 3]>> = hand
-        .pads
+    // Every time-varying entity goes in as one column per component (`send_columns`):
+    // logging row by row costs a channel hand-over per row, more than the trial itself.
+    let frames = &replay.frames;
+    let at = |sel: &[usize]| {
+        [
+            rerun::TimeColumn::new_duration_secs("time", sel.iter().map(|&k| frames[k].time)),
+            rerun::TimeColumn::new_sequence("step", sel.iter().map(|&k| frames[k].step as i64)),
+        ]
+    };
+    let all: Vec<usize> = (0..frames.len()).collect();
+    // The frames of the control ticks, in tick order.
+    let ticks: Vec<usize> = all
         .iter()
-        .map(|pad| {
-            crate::tactile::TaxelLayout::new(&pad.shape, &pad.taxels)
-                .taxels
-                .iter()
-                .map(|t| p3(&(pad.pose_in_body * t.position)))
-                .collect()
-        })
+        .copied()
+        .filter(|&k| frames[k].control_tick)
+        .take(o.ticks.len())
         .collect();
+    let send = |path: String,
+                sel: &[usize],
+                cols: rerun::SerializationResult<
+        Box<dyn Iterator<Item = rerun::SerializedComponentColumn>>,
+    >|
+     -> RecResult { rec.send_columns(path, at(sel), cols?) };
+    fn boxed<I: Iterator<Item = rerun::SerializedComponentColumn> + 'static>(
+        c: rerun::SerializationResult<I>,
+    ) -> rerun::SerializationResult<Box<dyn Iterator<Item = rerun::SerializedComponentColumn>>>
+    {
+        c.map(|c| Box::new(c) as Box<dyn Iterator<Item = _>>)
+    }
+    let poses = |pose: &dyn Fn(&crate::runner::Frame) -> Isometry3<f64>| {
+        boxed(
+            rerun::Transform3D::update_fields()
+                .with_many_translation(frames.iter().map(|f| v3(&pose(f).translation.vector)))
+                .with_many_quaternion(frames.iter().map(|f| quat(&pose(f))))
+                .columns_of_unit_batches(),
+        )
+    };
+    for (b, body) in hand.bodies.iter().enumerate() {
+        send(
+            format!("world/hand/{}", part(&body.name)),
+            &all,
+            poses(&|f| f.bodies[b]),
+        )?;
+    }
+    for i in 0..frames.first().map_or(0, |f| f.objects.len()) {
+        send(format!("world/objects/{i}"), &all, poses(&|f| f.objects[i]))?;
+    }
+    // Every solver contact: green on a pad, red on the hand off the pads, grey elsewhere.
+    let contact_color = |c: &crate::runner::FrameContact| {
+        if c.pads != 0 {
+            rerun::Color::from_rgb(30, 170, 60)
+        } else if c.hand_body.is_some() {
+            rerun::Color::from_rgb(220, 30, 30)
+        } else {
+            rerun::Color::from_rgb(120, 120, 120)
+        }
+    };
+    let points = frames.iter().flat_map(|f| f.contacts.iter());
+    send(
+        "world/contacts/points".into(),
+        &all,
+        boxed(
+            rerun::Points3D::update_fields()
+                .with_positions(points.clone().map(|c| p3(&c.point)))
+                .with_colors(points.clone().map(contact_color))
+                .with_radii(points.map(|_| 0.0008f32))
+                .columns(frames.iter().map(|f| f.contacts.len()).collect::<Vec<_>>()),
+        ),
+    )?;
+    for (p, pad) in hand.pads.iter().enumerate() {
+        let force = |f: &crate::runner::Frame| {
+            let t = &f.pads[p];
+            if t.in_contact {
+                t.force
+            } else {
+                Vector3::zeros()
+            }
+        };
+        send(
+            format!("world/contacts/true/{}", part(&pad.name)),
+            &all,
+            boxed(
+                rerun::Arrows3D::update_fields()
+                    .with_vectors(
+                        frames
+                            .iter()
+                            .map(|f| v3(&(force(f) * ARROW_M_PER_N as f64))),
+                    )
+                    .with_origins(frames.iter().map(|f| p3(&f.pads[p].point)))
+                    .with_colors(frames.iter().map(|_| rerun::Color::from_rgb(220, 60, 40)))
+                    .columns_of_unit_batches(),
+            ),
+        )?;
+    }
+    let n = ticks.len();
+    let tick = &o.ticks[..n];
+    let scalars = |v: Vec<f64>| boxed(rerun::Scalars::new(v).columns_of_unit_batches());
+    send(
+        "plots/displacement_mm".into(),
+        &ticks,
+        scalars(tick.iter().map(|t| t.slip * 1e3).collect()),
+    )?;
+    send(
+        "plots/min_true_margin_n".into(),
+        &ticks,
+        scalars(tick.iter().map(|t| t.min_true_margin).collect()),
+    )?;
+    send(
+        "plots/control_us".into(),
+        &ticks,
+        scalars(tick.iter().map(|t| t.control_us).collect()),
+    )?;
+    send(
+        "plots/cost".into(),
+        &ticks,
+        scalars(tick.iter().map(|t| t.cost).collect()),
+    )?;
+    send(
+        "controller/status".into(),
+        &ticks,
+        boxed(
+            rerun::TextLog::update_fields()
+                .with_many_text(tick.iter().map(|t| format!("{:?}", t.status)))
+                .with_many_level(tick.iter().map(|_| rerun::TextLogLevel::DEBUG))
+                .columns_of_unit_batches(),
+        ),
+    )?;
+    // Taxel positions on each pad, in its body frame.
     let (pads, per) = o.taxel_shape;
     let vmax = o
         .taxels
@@ -360,125 +476,112 @@ fn log_all(
         .copied()
         .filter(|v| v.is_finite())
         .fold(1.0f32, f32::max) as f64;
-    let mut tick = 0usize;
-    for f in &replay.frames {
-        rec.set_duration_secs("time", f.time);
-        rec.set_time_sequence("step", f.step as i64);
-        for (b, iso) in hand.bodies.iter().zip(&f.bodies) {
-            rec.log(format!("world/hand/{}", part(&b.name)), &transform(iso))?;
+    for (p, pad) in hand.pads.iter().enumerate() {
+        let name = part(&pad.name);
+        let est = |k: usize| &o.tick_estimates[k * o.pads + p];
+        let err = |k: usize| &o.tick_errors[k * o.pads + p];
+        for (what, v) in [
+            (
+                "gamma_est_n",
+                (0..n).map(|k| est(k).gamma).collect::<Vec<_>>(),
+            ),
+            ("gamma_true_n", (0..n).map(|k| err(k).true_gamma).collect()),
+            ("h_est", (0..n).map(|k| est(k).h).collect()),
+            ("fn_est_n", (0..n).map(|k| est(k).f_n).collect()),
+            ("fn_true_n", (0..n).map(|k| err(k).true_f_n).collect()),
+            (
+                "slip_detected",
+                (0..n).map(|k| f64::from(u8::from(est(k).slip))).collect(),
+            ),
+            (
+                "slip_true",
+                (0..n)
+                    .map(|k| f64::from(u8::from(err(k).true_slip)))
+                    .collect(),
+            ),
+        ] {
+            send(format!("plots/{what}/{name}"), &ticks, scalars(v))?;
         }
-        for (i, iso) in f.objects.iter().enumerate() {
-            rec.log(format!("world/objects/{i}"), &transform(iso))?;
-        }
-        let (pts, cols): (Vec<[f32; 3]>, Vec<rerun::Color>) = f
-            .contacts
-            .iter()
-            .map(|c| {
-                let col = if c.pads != 0 {
-                    rerun::Color::from_rgb(30, 170, 60)
-                } else if c.hand_body.is_some() {
-                    rerun::Color::from_rgb(220, 30, 30)
-                } else {
-                    rerun::Color::from_rgb(120, 120, 120)
-                };
-                (p3(&c.point), col)
-            })
-            .unzip();
-        rec.log(
-            "world/contacts/points",
-            &rerun::Points3D::new(pts)
-                .with_colors(cols)
-                .with_radii([0.0008]),
-        )?;
-        for (p, pad) in hand.pads.iter().enumerate() {
-            let t = &f.pads[p];
-            let force = if t.in_contact {
-                t.force
-            } else {
-                Vector3::zeros()
-            };
-            rec.log(
-                format!("world/contacts/true/{}", part(&pad.name)),
-                &rerun::Arrows3D::from_vectors([v3(&(force * ARROW_M_PER_N as f64))])
-                    .with_origins([p3(&t.point)])
-                    .with_colors([rerun::Color::from_rgb(220, 60, 40)]),
-            )?;
-        }
-        if !f.control_tick || tick >= o.ticks.len() {
-            continue;
-        }
-        let tr = &o.ticks[tick];
-        rec.log(
-            "plots/displacement_mm",
-            &rerun::Scalars::single(tr.slip * 1e3),
-        )?;
-        rec.log(
-            "plots/min_true_margin_n",
-            &rerun::Scalars::single(tr.min_true_margin),
-        )?;
-        rec.log("plots/control_us", &rerun::Scalars::single(tr.control_us))?;
-        rec.log("plots/cost", &rerun::Scalars::single(tr.cost))?;
-        rec.log(
-            "controller/status",
-            &rerun::TextLog::new(format!("{:?}", tr.status)).with_level(rerun::TextLogLevel::DEBUG),
-        )?;
-        for (p, pad) in hand.pads.iter().enumerate() {
-            let name = part(&pad.name);
-            let e = &o.tick_estimates[tick * o.pads + p];
-            let er = &o.tick_errors[tick * o.pads + p];
-            let rgb = PAD_COLORS[p % PAD_COLORS.len()];
-            let pc = rerun::Color::from_rgb(rgb[0], rgb[1], rgb[2]);
-            for (what, v) in [
-                ("gamma_est_n", e.gamma),
-                ("gamma_true_n", er.true_gamma),
-                ("h_est", e.h),
-                ("fn_est_n", e.f_n),
-                ("fn_true_n", er.true_f_n),
-                ("slip_detected", f64::from(u8::from(e.slip))),
-                ("slip_true", f64::from(u8::from(er.true_slip))),
-            ] {
-                rec.log(format!("plots/{what}/{name}"), &rerun::Scalars::single(v))?;
-            }
-            // The estimated force on the object (palm frame): F_n along the pad's outward
-            // normal, and the shear the pad feels, reversed.
-            let est = if e.in_contact {
+        // The estimated force on the object (palm frame): F_n along the pad's outward
+        // normal, and the shear the pad feels, reversed.
+        let force = |k: usize| {
+            let e = est(k);
+            if e.in_contact {
                 e.normal * e.f_n - e.f_t
             } else {
                 Vector3::zeros()
-            };
-            rec.log(
-                format!("world/hand/{palm}/estimated/{name}"),
-                &rerun::Arrows3D::from_vectors([v3(&(est * ARROW_M_PER_N as f64))])
-                    .with_origins([p3(&e.cop)])
-                    .with_colors([pc]),
-            )?;
-            if pads > 0 && !o.taxels.is_empty() {
-                let m = &o.taxels[(tick * pads + p) * per..(tick * pads + p + 1) * per];
-                let (rows, cols) = (pad.taxels.rows.max(1), pad.taxels.cols.max(1));
-                let mut img = Vec::with_capacity(rows * cols * 3);
-                let mut tcols = Vec::with_capacity(rows * cols);
-                for k in 0..rows * cols {
-                    let v = m.get(k).copied().unwrap_or(0.0) as f64;
-                    let c = crate::plots::pressure_rgb(if v.is_finite() { v / vmax } else { 0.0 });
-                    img.extend_from_slice(&c);
-                    tcols.push(rerun::Color::from_rgb(c[0], c[1], c[2]));
-                }
-                rec.log(
-                    format!("taxels/{name}"),
-                    &rerun::Image::from_rgb24(img, [cols as u32, rows as u32]),
-                )?;
-                rec.log(
-                    format!(
-                        "world/hand/{}/taxels/{name}",
-                        part(&hand.bodies[pad.body].name)
-                    ),
-                    &rerun::Points3D::new(layouts[p].iter().copied())
-                        .with_colors(tcols)
-                        .with_radii([0.0006]),
-                )?;
             }
+        };
+        let rgb = PAD_COLORS[p % PAD_COLORS.len()];
+        send(
+            format!("world/hand/{palm}/estimated/{name}"),
+            &ticks,
+            boxed(
+                rerun::Arrows3D::update_fields()
+                    .with_vectors((0..n).map(|k| v3(&(force(k) * ARROW_M_PER_N as f64))))
+                    .with_origins((0..n).map(|k| p3(&est(k).cop)))
+                    .with_colors((0..n).map(|_| rerun::Color::from_rgb(rgb[0], rgb[1], rgb[2])))
+                    .columns_of_unit_batches(),
+            ),
+        )?;
+        if pads == 0 || o.taxels.is_empty() {
+            continue;
         }
-        tick += 1;
+        let (rows, cols) = (pad.taxels.rows.max(1), pad.taxels.cols.max(1));
+        let rgb_of = |k: usize| -> Vec<[u8; 3]> {
+            let m = &o.taxels[(k * pads + p) * per..(k * pads + p + 1) * per];
+            (0..rows * cols)
+                .map(|i| {
+                    let v = m.get(i).copied().unwrap_or(0.0) as f64;
+                    crate::plots::pressure_rgb(if v.is_finite() { v / vmax } else { 0.0 })
+                })
+                .collect()
+        };
+        let maps: Vec<Vec<[u8; 3]>> = (0..n).map(rgb_of).collect();
+        let image = format!("taxels/{name}");
+        rec.log_static(
+            image.as_str(),
+            &rerun::Image::update_fields().with_format(rerun::components::ImageFormat::rgb8([
+                cols as u32,
+                rows as u32,
+            ])),
+        )?;
+        send(
+            image,
+            &ticks,
+            boxed(
+                rerun::Image::update_fields()
+                    .with_many_buffer(maps.iter().map(|m| m.concat()))
+                    .columns_of_unit_batches(),
+            ),
+        )?;
+        // The same colours on the pad's surface, at the taxel centres (body frame).
+        let on_pad = format!(
+            "world/hand/{}/taxels/{name}",
+            part(&hand.bodies[pad.body].name)
+        );
+        let layout: Vec<[f32; 3]> = crate::tactile::TaxelLayout::new(&pad.shape, &pad.taxels)
+            .taxels
+            .iter()
+            .map(|t| p3(&(pad.pose_in_body * t.position)))
+            .collect();
+        rec.log_static(
+            on_pad.as_str(),
+            &rerun::Points3D::new(layout.iter().copied()).with_radii([0.0006]),
+        )?;
+        send(
+            on_pad,
+            &ticks,
+            boxed(
+                rerun::Points3D::update_fields()
+                    .with_colors(
+                        maps.iter()
+                            .flatten()
+                            .map(|c| rerun::Color::from_rgb(c[0], c[1], c[2])),
+                    )
+                    .columns(maps.iter().map(|m| m.len()).collect::<Vec<_>>()),
+            ),
+        )?;
     }
     Ok(unread)
 }
