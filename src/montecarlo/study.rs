@@ -133,8 +133,9 @@ impl Study {
         }
     }
 
-    /// Runs trial `i` under every controller.
-    pub fn run_trial(&self, seed: u64, i: u64, controllers: &[ControllerChoice]) -> TrialRecord {
+    /// Trial `i`'s record so far (its draw) and its scenario, or why the draw is not a
+    /// valid scenario.
+    fn trial_scenario(&self, seed: u64, i: u64) -> (TrialRecord, Result<LoadedScenario, String>) {
         let d = self.sampler.draw(seed, i);
         let params = self
             .sampler
@@ -145,27 +146,32 @@ impl Study {
             .filter(|(_, v)| v.is_finite())
             .map(|(p, v)| (p.label().to_string(), *v))
             .collect();
-        let mut rec = TrialRecord {
+        let rec = TrialRecord {
             trial: i,
             seed: d.seed,
             params,
             invalid: None,
             results: Vec::new(),
         };
-        let spec = match d.scenario {
+        let sc = d.scenario.map_err(|e| e.to_string()).map(|spec| LoadedScenario {
+            path: self.path.clone(),
+            hand: crate::scenario::hand_with_overrides(&self.hand, &spec),
+            spec,
+        });
+        (rec, sc)
+    }
+
+    /// Runs trial `i` under every controller.
+    pub fn run_trial(&self, seed: u64, i: u64, controllers: &[ControllerChoice]) -> TrialRecord {
+        let (mut rec, sc) = self.trial_scenario(seed, i);
+        let sc = match sc {
             Ok(s) => s,
             Err(e) => {
-                rec.invalid = Some(e.to_string());
+                rec.invalid = Some(e);
                 return rec;
             }
         };
-        let hand = crate::scenario::hand_with_overrides(&self.hand, &spec);
-        let starts = spec.perturbation_times();
-        let sc = LoadedScenario {
-            path: self.path.clone(),
-            spec,
-            hand,
-        };
+        let starts = sc.spec.perturbation_times();
         // One closing phase for every controller (it does not involve them); a trial
         // reports scores only: no taxel or per-tick quality recording.
         let runs = crate::scenario::execute_controllers(
@@ -174,10 +180,49 @@ impl Study {
             crate::runner::Recording::default(),
         );
         for (c, run) in controllers.iter().zip(runs) {
-            rec.results.push(controller_result(c.name(), &starts, run));
+            rec.results.push(controller_result(c.name(), &starts, &run));
         }
         rec
     }
+
+    /// Runs trial `i` again under `controller` alone, keeping what `record` asks for (a
+    /// replay of a failure): the trial's scenario and run, and the result as its record
+    /// scores it (equal to the study's, the runs being deterministic). `Err`: the draw is
+    /// not a valid scenario.
+    pub fn rerun_trial(
+        &self,
+        seed: u64,
+        i: u64,
+        controller: &ControllerChoice,
+        record: crate::runner::Recording,
+    ) -> Result<RerunTrial, String> {
+        let (rec, sc) = self.trial_scenario(seed, i);
+        let sc = sc?;
+        let starts = sc.spec.perturbation_times();
+        let run = crate::scenario::execute_controllers(&sc, std::slice::from_ref(controller), record)
+            .pop()
+            .expect("one run per controller");
+        let result = controller_result(controller.name(), &starts, &run);
+        Ok(RerunTrial {
+            params: rec.params.into_iter().collect(),
+            scenario: sc,
+            run,
+            result,
+        })
+    }
+}
+
+/// A study trial run again under one controller ([`Study::rerun_trial`]).
+#[derive(Debug)]
+pub struct RerunTrial {
+    /// The drawn parameters, by name.
+    pub params: Vec<(String, f64)>,
+    /// The trial's scenario.
+    pub scenario: LoadedScenario,
+    /// Its run.
+    pub run: Result<crate::scenario::ScenarioRun, crate::scenario::RunError>,
+    /// Its result, as the study scores it.
+    pub result: ControllerResult,
 }
 
 pub(super) fn fin(x: f64) -> Option<f64> {
@@ -188,7 +233,7 @@ pub(super) fn fin(x: f64) -> Option<f64> {
 pub(super) fn controller_result(
     name: &str,
     starts: &[f64],
-    run: Result<crate::scenario::ScenarioRun, crate::scenario::RunError>,
+    run: &Result<crate::scenario::ScenarioRun, crate::scenario::RunError>,
 ) -> ControllerResult {
     match run {
         Err(e) => ControllerResult {

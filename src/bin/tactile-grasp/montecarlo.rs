@@ -39,6 +39,17 @@ pub struct Args {
     /// Progress as plain lines even on a terminal.
     #[arg(long)]
     plain: bool,
+    /// After the study, write 3D replays (Rerun recordings) of the first N failing trials
+    /// of each controller into <out>/replays/ (each trial run again alone, with its drawn
+    /// parameters in the recording). Needs the `replay` feature.
+    #[arg(long, value_name = "N")]
+    record_failures: Option<u64>,
+    /// After the study, write replays of trial I under every controller (repeatable).
+    #[arg(long, value_name = "I")]
+    record_trial: Vec<u64>,
+    /// How often a replay keeps every body's pose.
+    #[arg(long, value_enum, default_value_t = crate::replay::FrameRateArg::Control)]
+    record_rate: crate::replay::FrameRateArg,
 }
 
 /// A study argument: as given, else under scenarios/montecarlo/, else under scenarios/.
@@ -58,6 +69,7 @@ pub fn run(a: Args) -> Result<bool, CliError> {
     let path = resolve(&a.file);
     let study = Study::load(&path)?;
     let mc = &study.sampler.spec;
+    crate::replay::available(a.record_failures.is_some() || !a.record_trial.is_empty())?;
     let controllers = a.controllers.unwrap_or_else(|| mc.controllers.clone());
     tactile_grasp::validate::distinct(&controllers, "controllers")
         .map_err(|e| CliError::flag("--controllers", e.message))?;
@@ -134,6 +146,9 @@ pub fn run(a: Args) -> Result<bool, CliError> {
         },
         out.display()
     );
+    if !r.interrupted {
+        replays(&study, &opts, &a.record_trial, a.record_failures, a.record_rate)?;
+    }
     if r.interrupted {
         eprintln!(
             "montecarlo: stopped with {} of {} trials done; continue with --resume --out {}",
@@ -144,4 +159,118 @@ pub fn run(a: Args) -> Result<bool, CliError> {
         return Err(CliError::Interrupted);
     }
     Ok(true)
+}
+
+/// Replays of the chosen trials of a finished study: trial `trials` under every
+/// controller, and the first `failures` failing trials of each controller (by index), into
+/// `<out>/replays/trial-<i>-<controller>.rrd`. Each is its trial run again alone with
+/// replay frames; its result must equal the study's record.
+fn replays(
+    study: &Study,
+    opts: &RunOptions,
+    trials: &[u64],
+    failures: Option<u64>,
+    rate: crate::replay::FrameRateArg,
+) -> Result<(), CliError> {
+    if trials.is_empty() && failures.is_none() {
+        return Ok(());
+    }
+    if let Some(&i) = trials.iter().find(|&&i| i >= opts.trials) {
+        return Err(CliError::flag(
+            "--record-trial",
+            format!("expected a trial index below {}, got {i}", opts.trials),
+        ));
+    }
+    let file = opts.out.join("trials.jsonl");
+    let text = std::fs::read_to_string(&file).map_err(|e| CliError::Output {
+        path: file.clone(),
+        message: e.to_string(),
+    })?;
+    let records: Vec<tactile_grasp::montecarlo::TrialRecord> = text
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect();
+    let mut chosen: Vec<(u64, usize)> = Vec::new();
+    for r in &records {
+        if trials.contains(&r.trial) {
+            chosen.extend((0..opts.controllers.len()).map(|c| (r.trial, c)));
+        }
+    }
+    if let Some(n) = failures {
+        for c in 0..opts.controllers.len() {
+            chosen.extend(
+                records
+                    .iter()
+                    .filter(|r| {
+                        r.invalid.is_none() && r.results.get(c).is_some_and(|x| !x.success)
+                    })
+                    .take(n as usize)
+                    .map(|r| (r.trial, c)),
+            );
+        }
+    }
+    chosen.sort_unstable();
+    chosen.dedup();
+    let dir = opts.out.join("replays");
+    std::fs::create_dir_all(&dir).map_err(|e| CliError::Output {
+        path: dir.clone(),
+        message: e.to_string(),
+    })?;
+    let record = tactile_grasp::runner::Recording {
+        frames: Some(rate.into()),
+        ..tactile_grasp::runner::Recording::SCENARIO
+    };
+    for (i, c) in chosen {
+        let choice = &opts.controllers[c];
+        let Some(rec) = records.iter().find(|r| r.trial == i) else {
+            continue;
+        };
+        let again = match study.rerun_trial(opts.seed, i, choice, record) {
+            Ok(t) => t,
+            Err(e) => {
+                eprintln!("warning: trial {i}: no replay: {e}");
+                continue;
+            }
+        };
+        if rec.results.get(c) != Some(&again.result) {
+            eprintln!(
+                "warning: trial {i} with {choice}: the run again differs from the study's record"
+            );
+        }
+        let run = match &again.run {
+            Ok(run) => run,
+            Err(e) => {
+                eprintln!("warning: trial {i} with {choice}: no replay: {e}");
+                continue;
+            }
+        };
+        let verdict = if again.result.success {
+            "success"
+        } else {
+            "failure"
+        };
+        let failed = again
+            .result
+            .outcome
+            .as_ref()
+            .map(|m| m.failed_checks.join(", "))
+            .unwrap_or_default();
+        crate::replay::write(
+            &dir.join(format!("trial-{i}-{choice}.rrd")),
+            &again.scenario,
+            &run.outcome,
+            format!(
+                "{} trial {i} (seed {}) with {choice}: {verdict}{}",
+                study.path.display(),
+                rec.seed,
+                if failed.is_empty() {
+                    String::new()
+                } else {
+                    format!(" ({failed})")
+                }
+            ),
+            again.params.clone(),
+        )?;
+    }
+    Ok(())
 }
