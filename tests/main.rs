@@ -19,6 +19,7 @@ mod no_alloc;
 mod plan;
 mod recorded_outputs;
 mod refine;
+mod replay;
 mod scenario_cli;
 mod scenario_fuzz;
 mod sensor_model;

@@ -68,8 +68,8 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
 
     // Per-link collision shapes and mass properties, in the link frame.
     let mut link_shapes: HashMap<&str, Vec<(Isometry3<f64>, Geometry)>> = HashMap::new();
-    let mut link_visuals: HashMap<&str, Vec<(Isometry3<f64>, VisualGeometry, Option<[f32; 4]>)>> =
-        HashMap::new();
+    // Per-link visuals, in the link frame.
+    let mut link_visuals: HashMap<&str, Vec<Visual>> = HashMap::new();
     let mut link_inertial: HashMap<&str, Inertial> = HashMap::new();
     let mut computed_inertial = Vec::new();
     let mut degenerate_inertial = Vec::new();
@@ -144,8 +144,13 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
                     .ok()
                     .map(VisualGeometry::Primitive),
             };
-            if let Some(g) = geometry {
-                visuals.push((origin, g, rgba));
+            if let Some(geometry) = geometry {
+                visuals.push(Visual {
+                    link: link.name.clone(),
+                    origin,
+                    geometry,
+                    rgba,
+                });
             }
         }
         link_visuals.insert(link.name.as_str(), visuals);
@@ -337,12 +342,10 @@ pub(super) fn build(desc: &HandDescription) -> Result<HandModel, ModelError> {
                 geometry: g.clone(),
             });
         }
-        for (o, g, rgba) in &link_visuals[link] {
+        for v in &link_visuals[link] {
             bodies[body].visuals.push(Visual {
-                link: link.to_string(),
-                origin: offset * o,
-                geometry: g.clone(),
-                rgba: *rgba,
+                origin: offset * v.origin,
+                ..v.clone()
             });
         }
         let inert = link_inertial[link].transformed(&offset);

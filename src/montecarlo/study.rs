@@ -153,11 +153,14 @@ impl Study {
             invalid: None,
             results: Vec::new(),
         };
-        let sc = d.scenario.map_err(|e| e.to_string()).map(|spec| LoadedScenario {
-            path: self.path.clone(),
-            hand: crate::scenario::hand_with_overrides(&self.hand, &spec),
-            spec,
-        });
+        let sc = d
+            .scenario
+            .map_err(|e| e.to_string())
+            .map(|spec| LoadedScenario {
+                path: self.path.clone(),
+                hand: crate::scenario::hand_with_overrides(&self.hand, &spec),
+                spec,
+            });
         (rec, sc)
     }
 
@@ -199,9 +202,10 @@ impl Study {
         let (rec, sc) = self.trial_scenario(seed, i);
         let sc = sc?;
         let starts = sc.spec.perturbation_times();
-        let run = crate::scenario::execute_controllers(&sc, std::slice::from_ref(controller), record)
-            .pop()
-            .expect("one run per controller");
+        let run =
+            crate::scenario::execute_controllers(&sc, std::slice::from_ref(controller), record)
+                .pop()
+                .expect("one run per controller");
         let result = controller_result(controller.name(), &starts, &run);
         Ok(RerunTrial {
             params: rec.params.into_iter().collect(),

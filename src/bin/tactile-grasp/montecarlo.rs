@@ -101,6 +101,12 @@ pub fn run(a: Args) -> Result<bool, CliError> {
             Progress::Auto
         },
     };
+    if let Some(&i) = a.record_trial.iter().find(|&&i| i >= opts.trials) {
+        return Err(CliError::flag(
+            "--record-trial",
+            format!("expected a trial index below {}, got {i}", opts.trials),
+        ));
+    }
     // First Ctrl-C: finish the running trials and stop; second: exit at once (every
     // finished trial is already on disk).
     interrupt::install("montecarlo", "finishing the running trials");
@@ -147,7 +153,13 @@ pub fn run(a: Args) -> Result<bool, CliError> {
         out.display()
     );
     if !r.interrupted {
-        replays(&study, &opts, &a.record_trial, a.record_failures, a.record_rate)?;
+        replays(
+            &study,
+            &opts,
+            &a.record_trial,
+            a.record_failures,
+            a.record_rate,
+        )?;
     }
     if r.interrupted {
         eprintln!(
@@ -175,12 +187,6 @@ fn replays(
     if trials.is_empty() && failures.is_none() {
         return Ok(());
     }
-    if let Some(&i) = trials.iter().find(|&&i| i >= opts.trials) {
-        return Err(CliError::flag(
-            "--record-trial",
-            format!("expected a trial index below {}, got {i}", opts.trials),
-        ));
-    }
     let file = opts.out.join("trials.jsonl");
     let text = std::fs::read_to_string(&file).map_err(|e| CliError::Output {
         path: file.clone(),
@@ -201,9 +207,7 @@ fn replays(
             chosen.extend(
                 records
                     .iter()
-                    .filter(|r| {
-                        r.invalid.is_none() && r.results.get(c).is_some_and(|x| !x.success)
-                    })
+                    .filter(|r| r.invalid.is_none() && r.results.get(c).is_some_and(|x| !x.success))
                     .take(n as usize)
                     .map(|r| (r.trial, c)),
             );

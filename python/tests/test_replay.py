@@ -1,0 +1,91 @@
+"""Issue 18: a replay of slip.toml read back with Rerun's own reader (rerun-sdk): the
+expected entities, one frame per control tick (or per physics step), and the object's
+poses equal to timeseries.csv at the same ticks.
+
+Needs a tactile-grasp binary built with the `replay` feature (TG_REPLAY_BIN, as .ci/run
+sets it) and the rerun-sdk package; without them the tests are skipped."""
+import csv
+import os
+import subprocess
+
+import numpy as np
+import pytest
+
+rr_exp = pytest.importorskip("rerun.experimental")
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+SLIP = os.path.join(ROOT, "scenarios", "slip.toml")
+BIN = os.environ.get("TG_REPLAY_BIN")
+pytestmark = pytest.mark.skipif(not BIN, reason="TG_REPLAY_BIN (a binary built with --features replay) not set")
+
+PADS = ["index", "middle", "ring", "thumb"]
+BODIES = ["palm", "index_proximal", "index_distal", "thumb_distal"]  # bodies: moving links
+
+
+def record(tmp_path, *extra):
+    out = tmp_path / "run"
+    subprocess.run([BIN, "scenario", SLIP, "--out", str(out), "--record", *extra],
+                   check=True, capture_output=True, cwd=ROOT)
+    return out
+
+
+def columns(path):
+    """entity path -> (time in s, {component: list of rows}) of its temporal data, and the
+    static entities."""
+    temporal, static = {}, set()
+    for c in rr_exp.RrdReader(path).store().stream():
+        e = str(c.entity_path)
+        if c.is_static:
+            static.add(e)
+            continue
+        rb = c.to_record_batch()
+        t, comps = temporal.setdefault(e, ([], {}))
+        t.extend(v.value / 1e9 for v in rb.column(rb.schema.names.index("time")))
+        for n in rb.schema.names:
+            if ":" in n:
+                comps.setdefault(n, []).extend(rb.column(rb.schema.names.index(n)).to_pylist())
+    return temporal, static
+
+
+def test_the_replay_holds_the_trial_at_control_ticks_with_the_csv_poses(tmp_path):
+    out = record(tmp_path)
+    temporal, static = columns(out / "replay.rrd")
+    rows = list(csv.DictReader(open(out / "timeseries.csv")))
+    assert len(rows) == 200
+    for b in BODIES:
+        assert f"/world/hand/{b}" in temporal, b
+        assert any(s.startswith(f"/world/hand/{b}/") for s in static), f"{b} has no geometry"
+    assert "/world/objects/0/shape" in static and "/trial" in static
+    for p in PADS:
+        for e in [f"/world/contacts/true/{p}", f"/world/hand/palm/estimated/{p}", f"/taxels/{p}",
+                  f"/plots/gamma_est_n/{p}", f"/plots/h_est/{p}", f"/plots/fn_est_n/{p}",
+                  f"/plots/slip_detected/{p}", f"/plots/slip_true/{p}"]:
+            assert e in temporal, e
+        assert f"/world/hand/palm/plan/{p}" in static
+    for e in ["/plots/displacement_mm", "/controller/status", "/events", "/world/contacts/points"]:
+        assert e in temporal, e
+    # One frame per control tick, at the CSV's times, with the CSV's object pose.
+    t, comps = temporal["/world/objects/0"]
+    assert len(t) == 200
+    assert np.allclose(t, [float(r["time_s"]) for r in rows], atol=1e-9)
+    xyz = np.array([v[0] for v in comps["Transform3D:translation"]])
+    quat = np.array([v[0] for v in comps["Transform3D:quaternion"]])  # x, y, z, w
+    csv_xyz = np.array([[float(r[k]) for k in ("obj_x_m", "obj_y_m", "obj_z_m")] for r in rows])
+    csv_q = np.array([[float(r[k]) for k in ("obj_qx", "obj_qy", "obj_qz", "obj_qw")] for r in rows])
+    assert np.abs(xyz - csv_xyz).max() < 1e-6  # f32 in the recording, 7 decimals in the CSV
+    assert np.abs(quat - csv_q).max() < 1e-6
+    # The displacement plot is the CSV's, the payload an event at 0.2 s.
+    disp = np.array([v[0] for v in temporal["/plots/displacement_mm"][1]["Scalars:scalars"]])
+    assert np.allclose(disp, [float(r["slip_mm"]) for r in rows], atol=1e-6)
+    assert temporal["/events"][0] == [pytest.approx(0.2)]
+    # Each taxel image is 8 x 8 RGB.
+    assert len(temporal["/taxels/thumb"][1]["Image:buffer"]) == 200
+    assert all(len(b[0]) == 8 * 8 * 3 for b in temporal["/taxels/thumb"][1]["Image:buffer"])
+
+
+def test_physics_rate_keeps_a_frame_per_step(tmp_path):
+    out = record(tmp_path, "--record-rate", "physics")
+    temporal, _ = columns(out / "replay.rrd")
+    t, _ = temporal["/world/hand/index_distal"]
+    assert len(t) == 2000 and np.allclose(np.diff(t), 0.001)
+    assert len(temporal["/plots/displacement_mm"][0]) == 200
