@@ -165,7 +165,8 @@ fn log_geometry(
                 [*radius as f32],
             )
             .with_translations([[0.0, 0.0, -(*half_length as f32)]])
-            .with_colors(c),
+            .with_colors(c)
+            .with_fill_mode(rerun::FillMode::Solid),
         ),
         Geometry::ConvexMesh {
             vertices,
