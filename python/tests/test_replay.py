@@ -22,6 +22,13 @@ PADS = ["index", "middle", "ring", "thumb"]
 BODIES = ["palm", "index_proximal", "index_distal", "thumb_distal"]  # bodies: moving links
 
 
+def rotate(q, v):
+    """v rotated by the unit quaternion q = (x, y, z, w)."""
+    u, w = np.asarray(q[:3], float), float(q[3])
+    v = np.asarray(v, float)
+    return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
+
+
 def record(tmp_path, *extra):
     out = tmp_path / "run"
     subprocess.run([BIN, "scenario", SLIP, "--out", str(out), "--record", *extra],
@@ -78,6 +85,21 @@ def test_the_replay_holds_the_trial_at_control_ticks_with_the_csv_poses(tmp_path
     disp = np.array([v[0] for v in temporal["/plots/displacement_mm"][1]["Scalars:scalars"]])
     assert np.allclose(disp, [float(r["slip_mm"]) for r in rows], atol=1e-6)
     assert temporal["/events"][0] == [pytest.approx(0.2)]
+    # The estimated centres of pressure (palm frame) land where the CSV's CoP error says:
+    # their distance from the true contact points, in the world, is pad{p}_cop_err_mm.
+    palm_t, palm = temporal["/world/hand/palm"]
+    assert np.allclose(palm_t, t)
+    p_xyz = np.array([v[0] for v in palm["Transform3D:translation"]])
+    p_q = np.array([v[0] for v in palm["Transform3D:quaternion"]])
+    for p, pad in enumerate(PADS):
+        est = np.array([v[0] for v in temporal[f"/world/hand/palm/estimated/{pad}"][1]["Arrows3D:origins"]])
+        true_at_ticks = np.array([v[0] for v in temporal[f"/world/contacts/true/{pad}"][1]["Arrows3D:origins"]])
+        world_est = np.array([rotate(q, e) for q, e in zip(p_q, est)]) + p_xyz
+        dist_mm = np.linalg.norm(world_est - true_at_ticks, axis=1) * 1e3
+        touching = np.array([r[f"pad{p}_contact_est"] == "1" and float(r[f"pad{p}_fn_true_n"]) > 0 for r in rows])
+        assert touching.sum() > 150, pad
+        err = np.array([float(r[f"pad{p}_cop_err_mm"]) for r in rows])
+        assert np.abs(dist_mm[touching] - err[touching]).max() < 2e-3, pad  # f32 positions
     # Each taxel image is 8 x 8 RGB.
     assert len(temporal["/taxels/thumb"][1]["Image:buffer"]) == 200
     assert all(len(b[0]) == 8 * 8 * 3 for b in temporal["/taxels/thumb"][1]["Image:buffer"])

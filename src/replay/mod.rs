@@ -177,42 +177,25 @@ fn log_geometry(
 }
 
 fn object_geometry(shape: &ObjectShape) -> Option<Geometry> {
-    Some(match shape {
-        ObjectShape::Box { half_extents } => Geometry::Box {
-            half_extents: *half_extents,
-        },
-        ObjectShape::Sphere { radius } => Geometry::Sphere { radius: *radius },
-        ObjectShape::Cylinder {
-            radius,
-            half_height,
-        } => Geometry::Cylinder {
-            radius: *radius,
-            half_length: *half_height,
-        },
-        ObjectShape::Capsule {
-            radius,
-            half_height,
-        } => Geometry::Capsule {
-            radius: *radius,
-            half_length: *half_height,
-        },
+    match shape {
         ObjectShape::ConvexMesh { points } => {
             let (vertices, triangles) = crate::model::convex_hull(points).ok()?;
-            Geometry::ConvexMesh {
+            Some(Geometry::ConvexMesh {
                 vertices,
                 triangles,
                 source: PathBuf::new(),
-            }
+            })
         }
         ObjectShape::TriMesh {
             vertices,
             triangles,
-        } => Geometry::ConvexMesh {
+        } => Some(Geometry::ConvexMesh {
             vertices: vertices.clone(),
             triangles: triangles.clone(),
             source: PathBuf::new(),
-        },
-    })
+        }),
+        primitive => primitive.primitive(),
+    }
 }
 
 /// The hand's static geometry: each body's visuals (its collision shapes where it has

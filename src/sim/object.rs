@@ -47,7 +47,7 @@ pub enum ObjectShape {
 impl ObjectShape {
     /// The primitive as a hand collision geometry (same conventions: along z, centred),
     /// `None` for the meshes.
-    fn primitive(&self) -> Option<crate::model::Geometry> {
+    pub(crate) fn primitive(&self) -> Option<crate::model::Geometry> {
         use crate::model::Geometry;
         Some(match *self {
             ObjectShape::Box { half_extents } => Geometry::Box { half_extents },
