@@ -5,6 +5,7 @@ poses equal to timeseries.csv at the same ticks.
 Needs a tactile-grasp binary built with the `replay` feature (TG_REPLAY_BIN, as .ci/run
 sets it) and the rerun-sdk package; without them the tests are skipped."""
 import csv
+import json
 import os
 import subprocess
 
@@ -27,6 +28,12 @@ def rotate(q, v):
     u, w = np.asarray(q[:3], float), float(q[3])
     v = np.asarray(v, float)
     return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
+
+
+def closing_s(run):
+    """The closing phase's length, s, from the scenario as summary.json echoes it."""
+    g = json.load(open(run / "summary.json"))["scenario_echo"]["grasp"]
+    return g["close_time"] + g["squeeze_time"] + g["settle_time"]
 
 
 def record(tmp_path, *extra):
@@ -71,8 +78,16 @@ def test_the_replay_holds_the_trial_at_control_ticks_with_the_csv_poses(tmp_path
         assert f"/world/hand/palm/plan/{p}" in static
     for e in ["/plots/displacement_mm", "/controller/status", "/events", "/world/contacts/points"]:
         assert e in temporal, e
-    # One frame per control tick, at the CSV's times, with the CSV's object pose.
-    t, comps = temporal["/world/objects/0"]
+    # The closing phase at 100 Hz up to t = 0, then one frame per control tick, at the
+    # CSV's times, with the CSV's pose.
+    t_all, comps_all = temporal["/world/objects/0"]
+    t_all = np.array(t_all)
+    closing = t_all <= 1e-12
+    assert closing.sum() == round(closing_s(out) / 0.01)
+    assert np.allclose(np.diff(t_all[closing]), 0.01)
+    assert abs(t_all[closing][-1]) < 1e-9
+    t = t_all[~closing]
+    comps = {k: [v for v, c in zip(vs, closing) if not c] for k, vs in comps_all.items()}
     assert len(t) == 200
     assert np.allclose(t, [float(r["time_s"]) for r in rows], atol=1e-9)
     xyz = np.array([v[0] for v in comps["Transform3D:translation"]])
@@ -88,12 +103,13 @@ def test_the_replay_holds_the_trial_at_control_ticks_with_the_csv_poses(tmp_path
     # The estimated centres of pressure (palm frame) land where the CSV's CoP error says:
     # their distance from the true contact points, in the world, is pad{p}_cop_err_mm.
     palm_t, palm = temporal["/world/hand/palm"]
-    assert np.allclose(palm_t, t)
-    p_xyz = np.array([v[0] for v in palm["Transform3D:translation"]])
-    p_q = np.array([v[0] for v in palm["Transform3D:quaternion"]])
+    assert np.allclose(np.array(palm_t)[~closing], t)
+    p_xyz = np.array([v[0] for v, c in zip(palm["Transform3D:translation"], closing) if not c])
+    p_q = np.array([v[0] for v, c in zip(palm["Transform3D:quaternion"], closing) if not c])
     for p, pad in enumerate(PADS):
         est = np.array([v[0] for v in temporal[f"/world/hand/palm/estimated/{pad}"][1]["Arrows3D:origins"]])
-        true_at_ticks = np.array([v[0] for v in temporal[f"/world/contacts/true/{pad}"][1]["Arrows3D:origins"]])
+        true_at_ticks = np.array([v[0] for v, c in zip(
+            temporal[f"/world/contacts/true/{pad}"][1]["Arrows3D:origins"], closing) if not c])
         world_est = np.array([rotate(q, e) for q, e in zip(p_q, est)]) + p_xyz
         dist_mm = np.linalg.norm(world_est - true_at_ticks, axis=1) * 1e3
         touching = np.array([r[f"pad{p}_contact_est"] == "1" and float(r[f"pad{p}_fn_true_n"]) > 0 for r in rows])
@@ -108,6 +124,7 @@ def test_the_replay_holds_the_trial_at_control_ticks_with_the_csv_poses(tmp_path
 def test_physics_rate_keeps_a_frame_per_step(tmp_path):
     out = record(tmp_path, "--record-rate", "physics")
     temporal, _ = columns(out / "replay.rrd")
-    t, _ = temporal["/world/hand/index_distal"]
-    assert len(t) == 2000 and np.allclose(np.diff(t), 0.001)
+    t = np.array(temporal["/world/hand/index_distal"][0])
+    assert len(t) == round(closing_s(out) / 0.001) + 2000 and np.allclose(np.diff(t), 0.001)
+    assert (t > 1e-12).sum() == 2000
     assert len(temporal["/plots/displacement_mm"][0]) == 200

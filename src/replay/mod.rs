@@ -331,7 +331,7 @@ fn log_all(
     let at = |sel: &[usize]| {
         [
             rerun::TimeColumn::new_duration_secs("time", sel.iter().map(|&k| frames[k].time)),
-            rerun::TimeColumn::new_sequence("step", sel.iter().map(|&k| frames[k].step as i64)),
+            rerun::TimeColumn::new_sequence("step", sel.iter().map(|&k| frames[k].step)),
         ]
     };
     let all: Vec<usize> = (0..frames.len()).collect();

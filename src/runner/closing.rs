@@ -22,6 +22,8 @@ pub(super) struct Closed {
     pub interrupted: bool,
     /// With a squeeze to a force: how close the pads came.
     pub squeeze: Option<SqueezeFigures>,
+    /// Replay frames of the closing phase (times up to 0, the main phase's start).
+    pub frames: Vec<super::Frame>,
 }
 
 /// Runs the closing phase on `world` (object added, ground present), keeping the sensors,
@@ -37,6 +39,7 @@ pub(super) fn close(
     truth: &mut GroundTruth,
     q: &mut [f64],
     stop: &AtomicBool,
+    frames: Option<super::FrameRate>,
 ) -> Result<Closed, SimError> {
     let n = hand.num_joints();
     let mut diverged = false;
@@ -69,6 +72,12 @@ pub(super) fn close(
         max_true: vec![0.0; sf.targets.len()],
         final_estimated: vec![0.0; sf.targets.len()],
     });
+    let mut kept = Vec::new();
+    // At control rate the closing phase, which has no control ticks, is kept at 100 Hz.
+    let every = match frames {
+        Some(super::FrameRate::Physics) => 1,
+        _ => steps(0.01).max(1),
+    };
     for i in 0..total_closing {
         if stop.load(Ordering::Relaxed) {
             interrupted = true;
@@ -137,6 +146,18 @@ pub(super) fn close(
         world.read_joint_positions(q);
         max_limit_violation = max_limit_violation.max(world.limit_violation(q));
         perception.update(q, tactile.readings());
+        if frames.is_some() && (i + 1) % every == 0 {
+            // Step i ends at (i + 1 - total) dt: the last closing step ends at 0.
+            let k = i as i64 - total_closing as i64;
+            kept.push(super::Frame::of(
+                world,
+                truth,
+                (k + 1) as f64 * dt,
+                k,
+                false,
+                hand.bodies.len(),
+            ));
+        }
         if let (Some(sf), Some(fig)) = (&setup.squeeze_force, squeeze.as_mut())
             && squeezing
         {
@@ -159,5 +180,6 @@ pub(super) fn close(
         max_limit_violation,
         interrupted,
         squeeze,
+        frames: kept,
     })
 }

@@ -1,5 +1,6 @@
 //! Replay frames: where every body is and what the contacts carry, at every physics step
-//! or control tick of the main phase ([`super::Recording::frames`]), kept for a 3D replay.
+//! or control tick of the main phase, and after every physics step or at 100 Hz in the
+//! closing phase before it ([`super::Recording::frames`]), kept for a 3D replay.
 //! Ground truth, for viewing and scoring: the controller never sees it.
 
 use crate::refine::GraspPlan;
@@ -10,7 +11,8 @@ use nalgebra::{Isometry3, Point3, Vector3};
 pub enum FrameRate {
     /// After every physics step (1 kHz at the default dt).
     Physics,
-    /// At every control tick (default; 100 Hz by default), when the controller acts.
+    /// At every control tick (default; 100 Hz by default), when the controller acts; at
+    /// 100 Hz in the closing phase.
     #[default]
     Control,
 }
@@ -54,10 +56,12 @@ pub struct FramePad {
 /// The world's state after one physics step.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Frame {
-    /// Time in the main phase at the end of the step, s.
+    /// Time at the end of the step, s: in the main phase (> 0), or in the closing phase
+    /// before it (≤ 0; the closing phase's last step ends at 0).
     pub time: f64,
-    /// The step's index in the main phase (0 for the first step).
-    pub step: u64,
+    /// The step's index: 0 for the main phase's first, negative in the closing phase (−1
+    /// for its last).
+    pub step: i64,
     /// Whether a control tick followed this step.
     pub control_tick: bool,
     /// World pose of every hand body (model order).
@@ -89,7 +93,7 @@ impl Frame {
         world: &crate::sim::World,
         truth: &crate::sim::GroundTruth,
         time: f64,
-        step: u64,
+        step: i64,
         control_tick: bool,
         bodies: usize,
     ) -> Frame {

@@ -179,6 +179,7 @@ impl<'a> Trial<'a> {
             &mut truth,
             &mut q,
             stop,
+            cfg.record.frames,
         )?;
         Ok(ClosedGrasp {
             world,
@@ -290,7 +291,11 @@ impl<'a> Trial<'a> {
                 Vec::new()
             },
             taxel_shear: Vec::new(),
-            frames: Vec::new(),
+            frames: if cfg.record.frames.is_some() {
+                closed.frames
+            } else {
+                Vec::new()
+            },
             max_taxels,
             perturb_times,
             settle_windows,
@@ -356,7 +361,7 @@ impl<'a> Trial<'a> {
                 &self.world,
                 &self.truth,
                 t + dt,
-                i,
+                i as i64,
                 tick,
                 self.hand.bodies.len(),
             ));
