@@ -1,6 +1,7 @@
 //! What a replay costs (`cargo bench --features replay --bench replay`): `slip.toml` run as
 //! `scenario` runs it, without and with replay frames (at control-tick and physics rate),
-//! the latter including writing the `.rrd`.
+//! the latter including writing the `.rrd`; and the two parts of the cost apart: the
+//! trial keeping frames, and the writing alone.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use tactile_grasp::runner::{FrameRate, Recording};
@@ -37,6 +38,25 @@ fn replay(c: &mut Criterion) {
             })
         });
     }
+    // The writing alone, from one recorded trial.
+    let record = Recording {
+        frames: Some(FrameRate::Control),
+        ..Recording::SCENARIO
+    };
+    let run = tactile_grasp::scenario::execute_with(&sc, &stop, record).unwrap();
+    let ctx = tactile_grasp::replay::ReplayContext {
+        title: "bench".into(),
+        objects: &objects,
+        perturbations: &sc.spec.perturbations,
+        params: Vec::new(),
+    };
+    g.bench_function("write_only_control_rate", |b| {
+        b.iter(|| tactile_grasp::replay::write(&file, &sc.hand, &run.outcome, &ctx).unwrap())
+    });
+    // The trial with frames kept, nothing written.
+    g.bench_function("frames_only_control_rate", |b| {
+        b.iter(|| tactile_grasp::scenario::execute_with(&sc, &stop, record).unwrap())
+    });
     g.finish();
     let _ = std::fs::remove_file(&file);
 }

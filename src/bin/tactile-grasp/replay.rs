@@ -59,6 +59,7 @@ pub fn write(
         perturbations: &sc.spec.perturbations,
         params,
     };
+    let t0 = std::time::Instant::now();
     let unread = tactile_grasp::replay::write(file, &sc.hand, outcome, &ctx).map_err(|e| {
         CliError::Output {
             path: file.to_path_buf(),
@@ -72,8 +73,9 @@ pub fn write(
         );
     }
     println!(
-        "  replay: {} (open it with `rerun {}`)",
+        "  replay: {} (written in {:.3} s; open it with `rerun {}`)",
         file.display(),
+        t0.elapsed().as_secs_f64(),
         file.display()
     );
     Ok(())
