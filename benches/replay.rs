@@ -12,6 +12,12 @@ fn replay(c: &mut Criterion) {
     let objects = [setup.object.clone()];
     let stop = std::sync::atomic::AtomicBool::new(false);
     let file = std::env::temp_dir().join(format!("tg-bench-{}.rrd", std::process::id()));
+    let ctx = tactile_grasp::replay::ReplayContext {
+        title: "bench".into(),
+        objects: &objects,
+        perturbations: &sc.spec.perturbations,
+        params: Vec::new(),
+    };
     let mut g = c.benchmark_group("slip_replay");
     g.sample_size(10);
     g.bench_function("no_replay", |b| {
@@ -28,12 +34,6 @@ fn replay(c: &mut Criterion) {
         g.bench_function(name, |b| {
             b.iter(|| {
                 let run = tactile_grasp::scenario::execute_with(&sc, &stop, record).unwrap();
-                let ctx = tactile_grasp::replay::ReplayContext {
-                    title: "bench".into(),
-                    objects: &objects,
-                    perturbations: &sc.spec.perturbations,
-                    params: Vec::new(),
-                };
                 tactile_grasp::replay::write(&file, &sc.hand, &run.outcome, &ctx).unwrap()
             })
         });
@@ -44,12 +44,6 @@ fn replay(c: &mut Criterion) {
         ..Recording::SCENARIO
     };
     let run = tactile_grasp::scenario::execute_with(&sc, &stop, record).unwrap();
-    let ctx = tactile_grasp::replay::ReplayContext {
-        title: "bench".into(),
-        objects: &objects,
-        perturbations: &sc.spec.perturbations,
-        params: Vec::new(),
-    };
     g.bench_function("write_only_control_rate", |b| {
         b.iter(|| tactile_grasp::replay::write(&file, &sc.hand, &run.outcome, &ctx).unwrap())
     });
