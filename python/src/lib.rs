@@ -353,12 +353,8 @@ impl tactile_grasp::refine::Controller for PyController {
         input: &tactile_grasp::refine::ControlInput,
         delta: &mut [f64],
     ) -> tactile_grasp::refine::ControlOutput {
-        use tactile_grasp::refine::{ControlOutput, ControlStatus};
         delta.fill(0.0);
-        let hold = ControlOutput {
-            status: ControlStatus::Hold,
-            cost: 0.0,
-        };
+        let hold = stepped(&[], 0.0);
         if self.error.is_some() {
             return hold;
         }
@@ -398,7 +394,8 @@ impl tactile_grasp::refine::Controller for PyController {
     }
 }
 
-/// What an outside controller's tick did: a step when it changed a target, else a hold.
+/// What an outside controller's tick did: a step when it changed a target, else a hold
+/// (`stepped(&[], 0.0)`: a hold at no cost).
 fn stepped(dq: &[f64], cost: f64) -> tactile_grasp::refine::ControlOutput {
     use tactile_grasp::refine::ControlStatus;
     tactile_grasp::refine::ControlOutput {
@@ -457,12 +454,8 @@ impl tactile_grasp::refine::Controller for ChannelController {
         delta: &mut [f64],
     ) -> tactile_grasp::refine::ControlOutput {
         use std::sync::atomic::Ordering;
-        use tactile_grasp::refine::{ControlOutput, ControlStatus};
         delta.fill(0.0);
-        let hold = ControlOutput {
-            status: ControlStatus::Hold,
-            cost: 0.0,
-        };
+        let hold = stepped(&[], 0.0);
         let obs = self.observer.observe(input).unwrap_or_default();
         let truth = self
             .truth

@@ -291,11 +291,8 @@ impl<'a> Trial<'a> {
                 Vec::new()
             },
             taxel_shear: Vec::new(),
-            frames: if cfg.record.frames.is_some() {
-                closed.frames
-            } else {
-                Vec::new()
-            },
+            // The closing phase's frames: empty unless `cfg.record.frames` asked for them.
+            frames: closed.frames,
             max_taxels,
             perturb_times,
             settle_windows,
