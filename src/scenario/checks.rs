@@ -107,6 +107,14 @@ impl Scenario {
             "world.pgs_iterations",
         )?;
         within(
+            w.prediction_distance,
+            1e-4,
+            0.1,
+            "world.prediction_distance",
+            "a distance",
+            "m",
+        )?;
+        within(
             w.hand_friction,
             0.0,
             limits::FRICTION,

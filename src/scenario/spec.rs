@@ -50,6 +50,8 @@ pub struct WorldSpec {
     /// Friction of the hand's surfaces, in [0, 10]; a contact uses min(hand, object)
     /// ([`WorldConfig::hand_friction`]).
     pub hand_friction: f64,
+    /// Speculative-contact distance, m, in [1e-4, 0.1] ([`WorldConfig::prediction_distance`]).
+    pub prediction_distance: f64,
 }
 
 impl Default for WorldSpec {
@@ -62,6 +64,7 @@ impl Default for WorldSpec {
             pgs_iterations: w.pgs_iterations,
             friction_in_bias_pass: w.friction_in_bias_pass,
             hand_friction: w.hand_friction,
+            prediction_distance: w.prediction_distance,
         }
     }
 }
@@ -77,6 +80,7 @@ impl WorldSpec {
             pgs_iterations: self.pgs_iterations,
             friction_in_bias_pass: self.friction_in_bias_pass,
             hand_friction: self.hand_friction,
+            prediction_distance: self.prediction_distance,
             ..Default::default()
         }
     }

@@ -67,6 +67,8 @@ impl World {
         };
         ip.contact_recycling = config.contact_recycling;
         ip.length_unit = config.length_unit as f32;
+        ip.normalized_prediction_distance =
+            (config.prediction_distance / config.length_unit) as f32;
 
         let n = model.num_joints();
         let q0 = placement

@@ -29,6 +29,14 @@ pub struct WorldConfig {
     pub contact_recycling: bool,
     /// Rapier's length unit, m (default 1.0; smaller values tighten internal tolerances).
     pub length_unit: f64,
+    /// Distance within which Rapier keeps speculative contacts between shapes that do not
+    /// touch yet, m (Rapier's `normalized_prediction_distance` × `length_unit`; default
+    /// 0.002). It must exceed how far two surfaces close in one step (2 mm: 2 m/s at
+    /// dt = 1 ms, beyond any finger or perturbation speed of the shipped scenarios).
+    /// Rapier's own default, 0.02, kept 25 speculative contacts at 1–7 mm on the
+    /// four-finger cube grasp against 5 carrying load, each one a constraint row for the
+    /// solver; at 2 mm the outcomes agree to 1 µm and the step is 1.3× faster.
+    pub prediction_distance: f64,
     /// Friction coefficient of the hand's surfaces (default 1.0). The effective friction
     /// of a hand–object contact is `min(hand_friction, object.friction)`.
     pub hand_friction: f64,
@@ -47,6 +55,7 @@ impl Default for WorldConfig {
             coulomb_friction: true,
             contact_recycling: false,
             length_unit: 1.0,
+            prediction_distance: 0.002,
             hand_friction: 1.0,
             ground: None,
         }
@@ -100,6 +109,15 @@ impl WorldConfig {
         let positive = |v, k| crate::validate::positive(v, k).map_err(SimError::Config);
         positive(self.dt, "dt")?;
         positive(self.length_unit, "length_unit")?;
+        crate::validate::within(
+            self.prediction_distance,
+            1e-4,
+            0.1,
+            "prediction_distance",
+            "a distance",
+            "m",
+        )
+        .map_err(SimError::Config)?;
         if !(self.hand_friction.is_finite() && self.hand_friction >= 0.0) {
             return Err(SimError::Config(crate::validate::FieldError::new(
                 "hand_friction",
