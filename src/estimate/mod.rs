@@ -583,12 +583,12 @@ mod edge_friction_tests {
             // 70% of the capacity: the annulus covers the rings at 27%, 62% and 73% of the
             // peak pressure (at 50% it covers only the 27% ring on this coarse grid, and
             // one ring is not a plateau across pressures).
-            partial_slip_traction(&p, &t, mu, 0.7 * mu * f_n, &mut tau);
+            partial_slip_traction(&p, &t, mu, 0.7 * mu * f_n, &mut tau, &mut Vec::new());
             let shear: Vec<_> = tau.iter().map(|v| Vector3::new(*v, 0.0, 0.0)).collect();
             let seen = edge_friction(&p, &shear).expect("an annulus in view");
             assert!((seen - mu).abs() < 0.01 * mu, "mu {mu}: seen {seen}");
             // 2% of it: the annulus lies in the edge taxels only, too light to trust.
-            partial_slip_traction(&p, &t, mu, 0.02 * mu * f_n, &mut tau);
+            partial_slip_traction(&p, &t, mu, 0.02 * mu * f_n, &mut tau, &mut Vec::new());
             let shear: Vec<_> = tau.iter().map(|v| Vector3::new(*v, 0.0, 0.0)).collect();
             assert_eq!(edge_friction(&p, &shear), None, "mu {mu} at 2% of capacity");
         }

@@ -132,6 +132,8 @@ pub struct Synthesizer {
     dist: Vec<f64>,
     order: Vec<(f64, f64)>,
     traction: Vec<f64>,
+    /// Loaded taxels of the traction solve (s, area): a reusable buffer.
+    active: Vec<(f64, f64)>,
     objects: Vec<usize>,
 }
 
@@ -163,6 +165,7 @@ impl Synthesizer {
             dist: Vec::with_capacity(n),
             order: Vec::with_capacity(n),
             traction: Vec::with_capacity(n),
+            active: Vec::with_capacity(n),
             objects: Vec::with_capacity(4),
         }
     }
@@ -330,6 +333,7 @@ impl Synthesizer {
                         mu,
                         ft,
                         &mut self.traction,
+                        &mut self.active,
                     );
                     for k in 0..n {
                         out.shear[k] = dir * self.traction[k];
@@ -354,12 +358,14 @@ impl Synthesizer {
 /// `τ_k = μ σ_k − μ p₀ √(max(0, s_k² − u))` with `s_k = σ_k / p₀` and `u = 1 − c²/a²`;
 /// `u` is solved so that `Σ τ_k a_k = f_t` exactly (Newton on a monotone function), so the
 /// map still carries exactly the physics' force. At `f_t ≥ μ F_n` every taxel slips.
+/// `scratch` is a reusable buffer (its contents are overwritten).
 pub fn partial_slip_traction(
     pressure: &[f64],
     taxels: &[crate::tactile::Taxel],
     mu: f64,
     f_t: f64,
     out: &mut Vec<f64>,
+    scratch: &mut Vec<(f64, f64)>,
 ) {
     let n = pressure.len();
     out.clear();
@@ -379,15 +385,25 @@ pub fn partial_slip_traction(
     // G(u) = Σ a_k √(max(0, s_k² − u)), decreasing from G(0) = F_n / p₀ to G(1) = 0; we
     // need G(u) = (μ F_n − f_t) / (μ p₀).
     let target = (cap - f_t) / (mu * p0);
+    // Only the loaded taxels enter G (an unloaded one has s² − u ≤ 0 for every u in
+    // [0, 1]), in map order so that the sums are the same.
+    scratch.clear();
+    scratch.extend(
+        pressure
+            .iter()
+            .zip(taxels)
+            .filter(|(p, _)| **p > 0.0)
+            .map(|(p, t)| (p / p0, t.area)),
+    );
+    let active = &*scratch;
     let g = |u: f64| -> (f64, f64) {
         let (mut v, mut d) = (0.0, 0.0);
-        for (p, t) in pressure.iter().zip(taxels) {
-            let s = p / p0;
+        for &(s, area) in active {
             let x = s * s - u;
             if x > 0.0 {
                 let r = x.sqrt();
-                v += t.area * r;
-                d -= 0.5 * t.area / r.max(1e-9);
+                v += area * r;
+                d -= 0.5 * area / r.max(1e-9);
             }
         }
         (v, d)
@@ -881,7 +897,7 @@ mod partial_slip_tests {
         let mut out = Vec::new();
         for frac in [0.05, 0.3, 0.7, 0.99, 1.0, 1.5] {
             let f_t = frac * 0.8 * f_n;
-            partial_slip_traction(&p, &t, 0.8, f_t, &mut out);
+            partial_slip_traction(&p, &t, 0.8, f_t, &mut out, &mut Vec::new());
             let sum: f64 = out.iter().zip(&t).map(|(v, t)| v * t.area).sum();
             assert!((sum - f_t).abs() <= 1e-9 * f_t, "{frac}: {sum} vs {f_t}");
             if frac <= 1.0 {
@@ -901,7 +917,7 @@ mod partial_slip_tests {
         let mu = 0.6;
         let mut out = Vec::new();
         for frac in [0.2_f64, 0.5, 0.8] {
-            partial_slip_traction(&p, &t, mu, frac * mu * f_n, &mut out);
+            partial_slip_traction(&p, &t, mu, frac * mu * f_n, &mut out, &mut Vec::new());
             let c = a * (1.0 - frac).cbrt();
             for k in 0..p.len() {
                 if p[k] < 0.05 * 1e5 {
