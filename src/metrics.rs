@@ -229,6 +229,11 @@ pub fn ripple(x: &[f64], dt: f64, f_min: f64) -> Option<f64> {
         .enumerate()
         .map(|(i, v)| (v - mean - slope * (i as f64 - tm)) * w[i])
         .collect();
+    // e^{-2πi m/n} for m in 0..n: bin k's term i is entry (k i) mod n, so the DFT costs
+    // n trigonometric calls instead of n²/2.
+    let twiddle: Vec<(f64, f64)> = (0..n)
+        .map(|m| (-2.0 * std::f64::consts::PI * m as f64 / nf).sin_cos())
+        .collect();
     let mut best = 0.0_f64;
     for k in 1..=n / 2 {
         let f = k as f64 / (nf * dt);
@@ -236,10 +241,15 @@ pub fn ripple(x: &[f64], dt: f64, f_min: f64) -> Option<f64> {
             continue;
         }
         let (mut re, mut im) = (0.0, 0.0);
-        for (i, v) in y.iter().enumerate() {
-            let a = -2.0 * std::f64::consts::PI * (k * i) as f64 / nf;
-            re += v * a.cos();
-            im += v * a.sin();
+        let mut m = 0;
+        for v in &y {
+            let (sin, cos) = twiddle[m];
+            re += v * cos;
+            im += v * sin;
+            m += k;
+            if m >= n {
+                m -= n;
+            }
         }
         best = best.max(2.0 * (re * re + im * im).sqrt() / wsum);
     }
@@ -324,6 +334,52 @@ mod tests {
         let s2 = SlipScore::of(&two, 2, 0.01);
         assert_eq!(s2.episodes, 4);
         assert_eq!(s2.confusion.true_positive, 8);
+    }
+
+    #[test]
+    fn ripple_equals_a_direct_dft() {
+        // The twiddle table against cos/sin of every bin's own angle, on an odd and an even
+        // length, with energy spread over many bins.
+        for n in [151usize, 200] {
+            let dt = 0.01;
+            let x: Vec<f64> = (0..n)
+                .map(|i| {
+                    let t = i as f64 * dt;
+                    3.0 + 0.2 * (37.0 * t).sin() + 0.05 * (91.0 * t * t).cos() + 0.01 * t
+                })
+                .collect();
+            let direct = {
+                let nf = n as f64;
+                let mean = x.iter().sum::<f64>() / nf;
+                let tm = (nf - 1.0) / 2.0;
+                let (sxy, sxx) = x.iter().enumerate().fold((0.0, 0.0), |(a, b), (i, v)| {
+                    let t = i as f64 - tm;
+                    (a + t * (v - mean), b + t * t)
+                });
+                let w: Vec<f64> = (0..n)
+                    .map(|i| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / (nf - 1.0)).cos())
+                    .collect();
+                let wsum: f64 = w.iter().sum();
+                let y: Vec<f64> = (0..n)
+                    .map(|i| (x[i] - mean - sxy / sxx * (i as f64 - tm)) * w[i])
+                    .collect();
+                let mut best = 0.0_f64;
+                for k in 1..=n / 2 {
+                    if (k as f64 / (nf * dt)) < 3.0 {
+                        continue;
+                    }
+                    let (re, im) = y.iter().enumerate().fold((0.0, 0.0), |(re, im), (i, v)| {
+                        let a = -2.0 * std::f64::consts::PI * (k * i) as f64 / nf;
+                        (re + v * a.cos(), im + v * a.sin())
+                    });
+                    best = best.max(2.0 * (re * re + im * im).sqrt() / wsum);
+                }
+                best / mean
+            };
+            let r = ripple(&x, dt, 3.0).unwrap();
+            assert!((r - direct).abs() <= 1e-12 * direct, "{n}: {r} vs {direct}");
+            assert!(r > 0.01, "{r}");
+        }
     }
 
     #[test]
