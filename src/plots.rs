@@ -33,9 +33,21 @@ fn draw(e: impl std::fmt::Display) -> PlotError {
 
 fn png(svg: &str, path: &Path) -> Result<(), PlotError> {
     use resvg::{tiny_skia, usvg};
-    let mut opt = usvg::Options::default();
-    opt.fontdb_mut().load_font_data(FONT.to_vec());
-    opt.fontdb_mut().set_sans_serif_family("DejaVu Sans");
+    // The font database is built once per process (parsing the font is most of a small
+    // plot's set-up).
+    static FONTS: std::sync::OnceLock<std::sync::Arc<usvg::fontdb::Database>> =
+        std::sync::OnceLock::new();
+    let mut opt = usvg::Options {
+        fontdb: FONTS
+            .get_or_init(|| {
+                let mut db = usvg::fontdb::Database::new();
+                db.load_font_data(FONT.to_vec());
+                db.set_sans_serif_family("DejaVu Sans");
+                std::sync::Arc::new(db)
+            })
+            .clone(),
+        ..Default::default()
+    };
     opt.font_family = "DejaVu Sans".into();
     let tree = usvg::Tree::from_str(svg, &opt).map_err(draw)?;
     let size = tree.size().to_int_size();
@@ -45,6 +57,13 @@ fn png(svg: &str, path: &Path) -> Result<(), PlotError> {
     resvg::render(&tree, tiny_skia::Transform::default(), &mut pixmap.as_mut());
     let bytes = pixmap.encode_png().map_err(draw)?;
     Ok(std::fs::write(path, bytes)?)
+}
+
+/// `c` at opacity `alpha` over white, as an opaque colour: a translucent SVG element is
+/// rendered through a layer the size of the whole plot.
+fn faded(c: RGBColor, alpha: f64) -> RGBColor {
+    let f = |v: u8| (alpha * v as f64 + (1.0 - alpha) * 255.0).round() as u8;
+    RGBColor(f(c.0), f(c.1), f(c.2))
 }
 
 /// A named line: label, colour, thin (a reference line), points.
@@ -106,7 +125,7 @@ fn series_plot(
         }
         for (name, color, thin, pts) in series {
             let style = if *thin {
-                color.mix(0.55).stroke_width(1)
+                faded(*color, 0.55).stroke_width(1)
             } else {
                 color.stroke_width(2)
             };
@@ -124,7 +143,7 @@ fn series_plot(
         }
         chart
             .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
+            .background_style(WHITE)
             .border_style(BLACK)
             .label_font(("sans-serif", 13))
             .position(SeriesLabelPosition::LowerRight)
@@ -373,7 +392,7 @@ pub fn robustness_plot(
         }
         chart
             .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
+            .background_style(WHITE)
             .border_style(BLACK)
             .label_font(("sans-serif", 13))
             .position(SeriesLabelPosition::LowerLeft)
