@@ -442,7 +442,11 @@ pub fn scenario_qps(path: &Path) -> Result<RecordedQps, BenchError> {
     let trial = sc.spec.trial(hand).map_err(BenchError::Setup)?;
     let pitches = crate::tactile::pad_pitches(hand);
     let mut rec = QpRecorder {
-        inner: crate::refine::QpController::new(hand, &pitches, &sc.spec.controller.config()),
+        inner: crate::refine::QpController::new(
+            hand,
+            &pitches,
+            &sc.spec.controller_config().map_err(BenchError::Setup)?,
+        ),
         data: Vec::new(),
     };
     crate::runner::run_trial(hand, &setup, &trial, &mut rec).map_err(BenchError::Sim)?;

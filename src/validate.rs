@@ -182,6 +182,27 @@ pub fn count_within<T: PartialOrd + Display + Copy>(
     }
 }
 
+/// The number of physics steps of `dt` s in one period of a rate of `hz` Hz: `Ok` when the
+/// rate is finite and positive and its period is a whole number (≥ 1) of steps, to 1e-6
+/// relative (a 100 Hz rate at dt = 2 ms is 5 steps; 300 Hz is an error).
+pub fn steps_per_period(hz: f64, dt: f64, key: &str) -> Result<usize, FieldError> {
+    let steps = 1.0 / (hz * dt);
+    let whole = steps.round();
+    if hz.is_finite() && hz > 0.0 && whole >= 1.0 && (steps - whole).abs() <= 1e-6 * whole {
+        Ok(whole as usize)
+    } else {
+        Err(FieldError::new(
+            key,
+            format!(
+                "expected a rate whose period is a whole number of physics steps of {} s (at most {} Hz), got {} Hz",
+                show(dt),
+                show(1.0 / dt),
+                show(hz)
+            ),
+        ))
+    }
+}
+
 /// `Ok` when no entry of `v` repeats an earlier one; else the error at `key.i` of the
 /// first repeat (`'qp' is listed twice`).
 pub fn distinct<T: PartialEq + Display>(v: &[T], key: &str) -> Result<(), FieldError> {

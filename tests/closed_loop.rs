@@ -225,7 +225,9 @@ fn force_qp_leaves_a_plain_hold_alone_for_thirty_seconds() {
     let hand = HandModel::load("assets/hands/four_finger/hand.toml").unwrap();
     let setup = GraspSetup::four_finger_cube(&hand).unwrap();
     let pitches = tactile_grasp::tactile::pad_pitches(&hand);
-    let sensor = tactile_grasp::tactile::SensorPreset::Magnetic3axis.model();
+    let sensor = tactile_grasp::tactile::SensorPreset::Magnetic3axis
+        .model(tactile_grasp::sim::WorldConfig::default().dt)
+        .unwrap();
     let cfg = TrialConfig {
         duration: 30.0,
         sensor,

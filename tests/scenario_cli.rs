@@ -333,14 +333,58 @@ fn a_sensor_preset_loads_its_figures_and_given_fields_override_them() {
         tactile_grasp::scenario::load(&p).unwrap()
     };
     let s = load("preset = \"magnetic_3axis\"");
-    assert_eq!(s.spec.sensor.model(), SensorPreset::Magnetic3axis.model());
+    let dt = s.spec.world.dt;
+    assert_eq!(dt, 0.001);
+    assert_eq!(
+        s.spec.sensor_model().unwrap(),
+        SensorPreset::Magnetic3axis.model(dt).unwrap()
+    );
     assert_eq!(s.spec.sensor.three_axis(), Some(true));
     let s = load("preset = \"capacitive_fingertip\"\nnoise_std = 0.0\nadc_bits = 0");
-    let m = s.spec.sensor.model();
+    let m = s.spec.sensor_model().unwrap();
     assert_eq!(m.noise_std, 0.0);
     assert_eq!(m.adc_bits, None);
-    assert_eq!(m.rate_divisor, 20, "the preset's rate stays");
+    assert_eq!(m.rate_divisor, 20, "the preset's 50 Hz at dt = 1 ms");
     assert_eq!(s.spec.sensor.three_axis(), Some(false));
+    // A rate in Hz replaces the preset's; a rate off the step grid, or two rates, are errors.
+    let s = load("preset = \"capacitive_fingertip\"\nrate_hz = 25.0");
+    assert_eq!(s.spec.sensor_model().unwrap().rate_divisor, 40);
+    let p = variant(|t| t.replacen("[grasp]", "[sensor]\nrate_hz = 300.0\n\n[grasp]", 1));
+    // (300 Hz is 3.33 steps of 1 ms.)
+    let e = bad(&p);
+    assert!(
+        e.contains("sensor.rate_hz") && e.contains("whole number of physics steps"),
+        "{e}"
+    );
+    let p = variant(|t| {
+        t.replacen(
+            "[grasp]",
+            "[sensor]\nrate_hz = 100.0\nrate_divisor = 5\n\n[grasp]",
+            1,
+        )
+    });
+    let e = bad(&p);
+    assert!(
+        e.contains("sensor.rate_hz") && e.contains("not both"),
+        "{e}"
+    );
+    // The control rate, likewise: 100 Hz whatever the dt, unless given.
+    let s = load("");
+    assert_eq!(s.spec.controller_config().unwrap().rate_divisor, 10);
+    let at_2ms = variant(|t| t.replace("dt = 0.001", "dt = 0.002"));
+    let s = tactile_grasp::scenario::load(&at_2ms).unwrap();
+    assert_eq!(s.spec.controller_config().unwrap().rate_divisor, 5);
+    assert_eq!(
+        s.spec.sensor_model().unwrap().rate_divisor,
+        1,
+        "the ideal sensor samples every step"
+    );
+    let p = variant(|t| t.replace("name = \"qp\"", "name = \"qp\"\nrate_hz = 30.0"));
+    let e = bad(&p);
+    assert!(
+        e.contains("controller.rate_hz") && e.contains("got 30 Hz"),
+        "{e}"
+    );
     let p = variant(|t| t.replacen("[grasp]", "[sensor]\npreset = \"biotac\"\n\n[grasp]", 1));
     let e = bad(&p);
     assert!(e.contains("biotac") && e.contains("magnetic_3axis"), "{e}");

@@ -554,7 +554,7 @@ impl EnvCore {
     #[allow(clippy::type_complexity)]
     fn layout(
         &self,
-    ) -> (
+    ) -> PyResult<(
         usize,
         usize,
         usize,
@@ -564,16 +564,20 @@ impl EnvCore {
         f64,
         f64,
         f64,
-    ) {
+    )> {
         let h = &self.scenario.hand;
-        let cfg = self.scenario.spec.controller.config();
+        let cfg = self
+            .scenario
+            .spec
+            .controller_config()
+            .map_err(|e| RunError::new_err(e.to_string()))?;
         let grids: Vec<(usize, usize)> = h
             .pads
             .iter()
             .map(|p| (p.taxels.rows, p.taxels.cols))
             .collect();
         let max = grids.iter().map(|(r, c)| r * c).max().unwrap_or(0);
-        (
+        Ok((
             h.num_joints(),
             h.pads.len(),
             max,
@@ -583,7 +587,7 @@ impl EnvCore {
             cfg.trust_region,
             self.scenario.spec.duration,
             self.scenario.spec.world.dt * cfg.rate_divisor as f64,
-        )
+        ))
     }
 
     /// Starts a trial (closing phase included) with `seed` (default the scenario's) and
@@ -614,7 +618,7 @@ impl EnvCore {
                 let mut ctl = ChannelController {
                     observer: Observer::new(
                         hand,
-                        sc.spec.controller.config(),
+                        sc.spec.controller_config().map_err(|e| e.to_string())?,
                         sc.spec.controller.prior_mu(),
                     ),
                     truth: truth.clone(),
@@ -809,7 +813,10 @@ fn run_scenario(
                 0,
             ),
             Some(obj) => {
-                let cfg = sc.spec.controller.config();
+                let cfg = sc
+                    .spec
+                    .controller_config()
+                    .map_err(|e| RunError::new_err(e.to_string()))?;
                 let mut ctl = PyController::new(obj, &sc.hand, cfg, sc.spec.controller.prior_mu());
                 let run = tactile_grasp::scenario::execute_controller(&sc, &mut ctl, record);
                 // The controller's own exception, with its type, before the run's error.

@@ -9,10 +9,15 @@ use crate::model::{HandModel, Kinematics, LinkPoses};
 use crate::validate::{FieldError, count_within, non_negative, positive};
 use nalgebra::{DMatrix, DVector};
 
+/// The default control rate, Hz: scenarios without `[controller] rate_hz` or
+/// `rate_divisor` run their controller at this rate whatever their dt.
+pub const CONTROL_RATE_HZ: f64 = 100.0;
+
 /// Settings shared by the refining controllers.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ControllerConfig {
-    /// Control rate as a divisor of the physics rate (default 10: 100 Hz at dt = 1 ms).
+    /// Control rate as a divisor of the physics rate (default: [`CONTROL_RATE_HZ`] at the
+    /// default dt, 10 steps of 1 ms).
     pub rate_divisor: usize,
     /// The cost.
     pub cost: CostConfig,
@@ -66,7 +71,12 @@ pub struct ControllerConfig {
 impl Default for ControllerConfig {
     fn default() -> Self {
         ControllerConfig {
-            rate_divisor: 10,
+            rate_divisor: crate::validate::steps_per_period(
+                CONTROL_RATE_HZ,
+                crate::sim::WorldConfig::default().dt,
+                "rate_divisor",
+            )
+            .expect("the default rate divides the default step"),
             cost: CostConfig::default(),
             slip_margin: 0.2,
             trigger: 0.3,

@@ -17,8 +17,8 @@ mod qp;
 
 pub use choice::{BadControllerName, BuildController, ControllerChoice};
 pub use controllers::{
-    ControllerConfig, Decision, GradientController, GripController, OpenLoop, QpController,
-    dq_bounds, projected_gradient_step,
+    CONTROL_RATE_HZ, ControllerConfig, Decision, GradientController, GripController, OpenLoop,
+    QpController, dq_bounds, projected_gradient_step,
 };
 pub use cost::{CostConfig, GraspPlan, LocalModel};
 pub use force::{ForceConfig, ForceDecision, ForceQpController};

@@ -215,12 +215,13 @@ impl Scenario {
                 ),
             );
         }
-        self.sensor
-            .model()
+        self.sensor_model()?
             .validate()
             .map_err(|e| e.under("sensor"))?;
         let c = &self.controller;
-        c.config().validate().map_err(|e| e.under("controller"))?;
+        self.controller_config()?
+            .validate()
+            .map_err(|e| e.under("controller"))?;
         if let Some(mu) = c.mu {
             positive_up_to(
                 mu,

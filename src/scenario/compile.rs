@@ -267,7 +267,7 @@ impl Scenario {
         };
         // The robot knows its sensor's noise from the datasheet: pressures below 3 σ are
         // not contact (otherwise rectified noise over every taxel reads as force).
-        let sensor = self.sensor.model();
+        let sensor = self.sensor_model()?;
         estimator.pressure_threshold = 3.0 * sensor.noise_std;
         Ok(TrialConfig {
             world: self.world.config(),

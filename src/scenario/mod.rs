@@ -291,11 +291,14 @@ pub fn execute_with(
     record: crate::runner::Recording,
 ) -> Result<ScenarioRun, RunError> {
     let pitches = crate::tactile::pad_pitches(&sc.hand);
-    let mut ctl = sc
+    let cfg = sc
         .spec
-        .controller
-        .name
-        .build(&sc.hand, &pitches, &sc.spec.controller.config());
+        .controller_config()
+        .map_err(|source| RunError::Setup {
+            path: sc.path.clone(),
+            source,
+        })?;
+    let mut ctl = sc.spec.controller.name.build(&sc.hand, &pitches, &cfg);
     run_with(sc, ctl.as_mut(), stop, record)
 }
 
@@ -395,7 +398,15 @@ pub fn execute_controllers(
     };
     let stop = std::sync::atomic::AtomicBool::new(false);
     let pitches = crate::tactile::pad_pitches(hand);
-    let cfg = sc.spec.controller.config();
+    let cfg = match sc.spec.controller_config() {
+        Ok(c) => c,
+        Err(e) => {
+            return controllers
+                .iter()
+                .map(|_| Err(setup_err(e.clone())))
+                .collect();
+        }
+    };
     let mu = sc.spec.controller.prior_mu();
     let prepared = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         let setup = sc.spec.setup(hand).map_err(setup_err)?;

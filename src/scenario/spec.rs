@@ -10,6 +10,7 @@ use crate::runner::TrialConfig;
 use crate::sim::WorldConfig;
 use crate::tactile::SensorModel;
 use crate::timeline::Perturbation;
+use crate::validate::{FieldError, steps_per_period};
 use nalgebra::Isometry3;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -315,7 +316,10 @@ pub struct SensorSpec {
     pub stuck_fraction: Option<f64>,
     /// Value of stuck taxels, Pa, ≥ 0 ([`SensorModel::stuck_value`]).
     pub stuck_value: Option<f64>,
-    /// Sample every N physics steps, 1..=10000 ([`SensorModel::rate_divisor`]).
+    /// Sample rate, Hz, whose period must be a whole number of physics steps (default: the
+    /// preset's, else every physics step). Or, instead:
+    pub rate_hz: Option<f64>,
+    /// sample every N physics steps, 1..=10000 ([`SensorModel::rate_divisor`]).
     pub rate_divisor: Option<usize>,
     /// Latency, samples, 0..=10000 ([`SensorModel::latency`]).
     pub latency: Option<usize>,
@@ -330,9 +334,16 @@ pub struct SensorSpec {
 }
 
 impl SensorSpec {
-    /// As the runtime model: the preset's, with the fields given here applied.
-    pub fn model(&self) -> SensorModel {
-        let mut m = self.preset.map_or_else(SensorModel::default, |p| p.model());
+    /// As the runtime model at a physics step of `dt` s: the preset's, with the fields given
+    /// here applied. An error (key relative to `[sensor]`) when the sample rate does not
+    /// divide into whole steps, or when both `rate_hz` and `rate_divisor` are given.
+    pub fn model(&self, dt: f64) -> Result<SensorModel, FieldError> {
+        let mut m = match self.preset {
+            None => SensorModel::default(),
+            Some(p) if self.rate_hz.is_none() && self.rate_divisor.is_none() => p.model(dt)?,
+            // A rate given here replaces the preset's, which then need not divide dt.
+            Some(p) => p.model(p.rate_hz().map_or(dt, |hz| 1.0 / hz))?,
+        };
         let set = |dst: &mut f64, v: Option<f64>| {
             if let Some(v) = v {
                 *dst = v;
@@ -350,13 +361,21 @@ impl SensorSpec {
         if let Some(b) = self.adc_bits {
             m.adc_bits = (b > 0).then_some(b);
         }
-        if let Some(r) = self.rate_divisor {
-            m.rate_divisor = r;
+        match (self.rate_hz, self.rate_divisor) {
+            (Some(_), Some(_)) => {
+                return Err(FieldError::new(
+                    "rate_hz",
+                    "give rate_hz or rate_divisor, not both",
+                ));
+            }
+            (Some(hz), None) => m.rate_divisor = steps_per_period(hz, dt, "rate_hz")?,
+            (None, Some(r)) => m.rate_divisor = r,
+            (None, None) => {}
         }
         if let Some(l) = self.latency {
             m.latency = l;
         }
-        m
+        Ok(m)
     }
 
     /// The pads' 3-axis flag: given here, else the preset's (`None`: the hand's).
@@ -375,7 +394,11 @@ pub struct ControllerSpec {
     /// `qp`).
     #[serde(default)]
     pub name: ControllerKind,
-    /// Control rate as a divisor of the physics rate ([`ControllerConfig::rate_divisor`]).
+    /// Control rate, Hz, whose period must be a whole number of physics steps (default
+    /// [`CONTROL_RATE_HZ`](crate::refine::CONTROL_RATE_HZ), 100 Hz). Or, instead:
+    pub rate_hz: Option<f64>,
+    /// the control rate as a divisor of the physics rate
+    /// ([`ControllerConfig::rate_divisor`]).
     pub rate_divisor: Option<usize>,
     /// The prior belief μ̂ about the hand–object friction coefficient, in (0, 10]
     /// ([`EstimatorConfig::mu`]). A belief, not the truth: the object's friction (`[object]
@@ -455,12 +478,24 @@ impl ControllerSpec {
         self.mu.unwrap_or_else(|| EstimatorConfig::default().mu)
     }
 
-    /// The controller settings (defaults with the overrides applied).
-    pub fn config(&self) -> ControllerConfig {
-        let mut c = ControllerConfig::default();
-        if let Some(v) = self.rate_divisor {
-            c.rate_divisor = v;
-        }
+    /// The controller settings at a physics step of `dt` s (defaults with the overrides
+    /// applied). An error (key relative to `[controller]`) when the control rate does not
+    /// divide into whole steps, or when both `rate_hz` and `rate_divisor` are given.
+    pub fn config(&self, dt: f64) -> Result<ControllerConfig, FieldError> {
+        let mut c = ControllerConfig {
+            rate_divisor: match (self.rate_hz, self.rate_divisor) {
+                (Some(_), Some(_)) => {
+                    return Err(FieldError::new(
+                        "rate_hz",
+                        "give rate_hz or rate_divisor, not both",
+                    ));
+                }
+                (Some(hz), None) => steps_per_period(hz, dt, "rate_hz")?,
+                (None, Some(r)) => r,
+                (None, None) => steps_per_period(crate::refine::CONTROL_RATE_HZ, dt, "rate_hz")?,
+            },
+            ..ControllerConfig::default()
+        };
         if let Some(v) = self.slip_margin {
             c.slip_margin = v;
         }
@@ -540,7 +575,7 @@ impl ControllerSpec {
         if let Some(v) = self.force_lambda {
             c.force.lambda = v;
         }
-        c
+        Ok(c)
     }
 }
 
@@ -593,6 +628,20 @@ fn d_duration() -> f64 {
 }
 
 impl Scenario {
+    /// The controller settings at this scenario's dt ([`ControllerSpec::config`]).
+    pub fn controller_config(&self) -> Result<ControllerConfig, FieldError> {
+        self.controller
+            .config(self.world.dt)
+            .map_err(|e| e.under("controller"))
+    }
+
+    /// The sensor model at this scenario's dt ([`SensorSpec::model`]).
+    pub fn sensor_model(&self) -> Result<SensorModel, FieldError> {
+        self.sensor
+            .model(self.world.dt)
+            .map_err(|e| e.under("sensor"))
+    }
+
     pub(super) fn resolve_paths(&mut self, dir: &Path) {
         if self.hand.file.is_relative() {
             self.hand.file = dir.join(&self.hand.file);

@@ -6,7 +6,7 @@ use nalgebra::{DVector, Isometry3};
 /// Integration and contact settings of the world.
 #[derive(Clone, Debug, PartialEq)]
 pub struct WorldConfig {
-    /// Physics time step, s (default 0.001).
+    /// Physics time step, s (default 0.001; see the README's time-step study).
     pub dt: f64,
     /// Gravity in the world frame, m/s² (default `[0, 0, -9.81]`).
     pub gravity: [f64; 3],

@@ -32,6 +32,7 @@ impl World {
         }
         let stepped = {
             let _rapier = crate::probe::Dependency::enter();
+            let _caught = crate::probe::Caught::enter();
             let pw = std::panic::AssertUnwindSafe(&mut self.pw);
             std::panic::catch_unwind(move || {
                 let pw = pw;

@@ -1,7 +1,8 @@
 //! Named sensor presets: sensor models with figures from published sensors.
 //!
 //! Each preset is a [`SensorModel`] with the figures its sources give, converted to this
-//! model's units (Pa per taxel, physics steps at dt = 1 ms, samples). Where a source gives
+//! model's units (Pa per taxel, samples; the sample rate in Hz, turned into physics steps
+//! for the world's dt by [`SensorPreset::model`]). Where a source gives
 //! no figure the value is an assumption, and [`SensorPreset::provenance`] says so. The
 //! README's table cites each source.
 //!
@@ -74,9 +75,23 @@ impl SensorPreset {
         }
     }
 
-    /// The sensor model (at a 1 ms physics step: rates are divisors of 1 kHz).
-    pub fn model(&self) -> SensorModel {
+    /// The sample rate of the sensor it models, Hz (`None`: every physics step).
+    pub fn rate_hz(&self) -> Option<f64> {
         match self {
+            SensorPreset::Ideal => None,
+            SensorPreset::CapacitiveFingertip => Some(50.0),
+            SensorPreset::Magnetic3axis => Some(100.0),
+        }
+    }
+
+    /// The sensor model at a physics step of `dt` s: an error (key `rate_hz`) when the
+    /// preset's sample period is not a whole number of steps.
+    pub fn model(&self, dt: f64) -> Result<SensorModel, crate::validate::FieldError> {
+        let rate_divisor = match self.rate_hz() {
+            Some(hz) => crate::validate::steps_per_period(hz, dt, "rate_hz")?,
+            None => 1,
+        };
+        Ok(match self {
             SensorPreset::Ideal => SensorModel::default(),
             SensorPreset::CapacitiveFingertip => SensorModel {
                 gain_std: 0.10,
@@ -86,7 +101,7 @@ impl SensorPreset {
                 adc_bits: Some(12),
                 full_scale: 200e3,
                 dead_fraction: 0.02,
-                rate_divisor: 20,
+                rate_divisor,
                 latency: 1,
                 lag_tau: 0.01,
                 ..SensorModel::default()
@@ -99,12 +114,12 @@ impl SensorPreset {
                 adc_bits: Some(16),
                 full_scale: 133e3,
                 dead_fraction: 0.02,
-                rate_divisor: 10,
+                rate_divisor,
                 latency: 1,
                 lag_tau: 0.005,
                 ..SensorModel::default()
             },
-        }
+        })
     }
 
     /// Where each figure comes from.
@@ -138,8 +153,8 @@ impl SensorPreset {
             ),
             p("full_scale", "200 kPa", "assumed: about 3 N over one taxel"),
             p(
-                "rate_divisor",
-                "20 (50 Hz)",
+                "rate_hz",
+                "50 Hz",
                 "assumed: a serial-bus skin read at 50 Hz",
             ),
             p("latency", "1 sample", "assumed: one bus transfer"),
@@ -174,7 +189,7 @@ impl SensorPreset {
                 "assumed; Tomo 2016: temperature drift compensated",
             ),
             p("adc_bits", "16", "assumed: a 16-bit magnetometer"),
-            p("rate_divisor", "10 (100 Hz)", "assumed: 100 Hz read-out"),
+            p("rate_hz", "100 Hz", "assumed: 100 Hz read-out"),
             p("latency", "1 sample", "assumed: one bus transfer"),
             p("lag_tau", "5 ms", "assumed: soft silicone skin"),
             p("dead_fraction", "2 %", "assumed: wear"),
@@ -202,9 +217,9 @@ mod tests {
     #[test]
     fn every_preset_is_a_valid_model_and_says_where_its_figures_come_from() {
         for p in SensorPreset::ALL {
-            p.model().validate().unwrap();
+            let m = p.model(0.001).unwrap();
+            m.validate().unwrap();
             let d = SensorModel::default();
-            let m = p.model();
             // Every field a preset changes from the ideal sensor has a provenance line.
             let changed = [
                 ("gain_std", m.gain_std != d.gain_std),
@@ -214,7 +229,7 @@ mod tests {
                 ("adc_bits", m.adc_bits != d.adc_bits),
                 ("full_scale", m.full_scale != d.full_scale),
                 ("dead_fraction", m.dead_fraction != d.dead_fraction),
-                ("rate_divisor", m.rate_divisor != d.rate_divisor),
+                ("rate_hz", m.rate_divisor != d.rate_divisor),
                 ("latency", m.latency != d.latency),
                 ("lag_tau", m.lag_tau != d.lag_tau),
             ];
@@ -231,12 +246,25 @@ mod tests {
     }
 
     #[test]
+    fn preset_rates_are_the_same_in_hz_at_any_step_that_divides_them() {
+        for dt in [0.0005, 0.001, 0.002] {
+            let m = SensorPreset::CapacitiveFingertip.model(dt).unwrap();
+            assert!((m.rate_divisor as f64 * dt - 0.02).abs() < 1e-12, "{dt}");
+            let m = SensorPreset::Magnetic3axis.model(dt).unwrap();
+            assert!((m.rate_divisor as f64 * dt - 0.01).abs() < 1e-12, "{dt}");
+        }
+        assert_eq!(SensorPreset::Ideal.model(0.003).unwrap().rate_divisor, 1);
+        let e = SensorPreset::Magnetic3axis.model(0.003).unwrap_err();
+        assert_eq!(e.key, "rate_hz");
+    }
+
+    #[test]
     fn the_noise_figures_follow_from_the_published_thresholds() {
         // 3 σ = the least detectable force over one taxel.
-        let cap = SensorPreset::CapacitiveFingertip.model();
+        let cap = SensorPreset::CapacitiveFingertip.model(0.001).unwrap();
         let taxel = 14.5e-3 * 13e-3 / 12.0;
         assert!((3.0 * cap.noise_std - 0.05 / taxel).abs() / (0.05 / taxel) < 0.05);
-        let mag = SensorPreset::Magnetic3axis.model();
+        let mag = SensorPreset::Magnetic3axis.model(0.001).unwrap();
         let cell = 4.75e-3_f64.powi(2);
         let gf = 9.80665e-3;
         assert!((3.0 * mag.noise_std - gf / cell).abs() / (gf / cell) < 0.05);

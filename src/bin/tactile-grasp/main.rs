@@ -140,13 +140,16 @@ fn main() -> ExitCode {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
     // A panic inside the physics engine (on a non-finite state) is caught by `World::step`
-    // and reported as a divergence: it needs no backtrace on the terminal.
+    // and reported as a divergence: it needs no backtrace on the terminal. It is recognised
+    // by the engine call it happens in, wherever its location (a NaN reaching `f32::clamp`
+    // in Rapier's motor constraint panics in `core`).
     let default_hook = std::panic::take_hook();
     std::panic::set_hook(Box::new(move |info| {
-        let engine = info.location().is_some_and(|l| {
-            let f = l.file();
-            f.contains("rapier3d") || f.contains("parry3d")
-        });
+        let engine = tactile_grasp::probe::in_caught_call()
+            || info.location().is_some_and(|l| {
+                let f = l.file();
+                f.contains("rapier3d") || f.contains("parry3d")
+            });
         if !engine {
             default_hook(info);
         }
