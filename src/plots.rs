@@ -49,7 +49,7 @@ fn png(svg: &str, path: &Path) -> Result<(), PlotError> {
         ..Default::default()
     };
     opt.font_family = "DejaVu Sans".into();
-    let tree = usvg::Tree::from_str(svg, &opt).map_err(draw)?;
+    let tree = usvg::Tree::from_str(&without_element_opacity(svg), &opt).map_err(draw)?;
     let size = tree.size().to_int_size();
     let mut pixmap =
         tiny_skia::Pixmap::new(size.width(), size.height()).ok_or_else(|| draw("empty plot"))?;
@@ -57,6 +57,32 @@ fn png(svg: &str, path: &Path) -> Result<(), PlotError> {
     resvg::render(&tree, tiny_skia::Transform::default(), &mut pixmap.as_mut());
     let bytes = pixmap.encode_png().map_err(draw)?;
     Ok(std::fs::write(path, bytes)?)
+}
+
+/// `svg` with every element's `opacity` attribute turned into fill and stroke opacities
+/// (dropped where it is 1). Plotters writes `opacity` on every element, grid lines at 0.1
+/// and 0.2 included, and an element's opacity makes resvg render it through a layer of its
+/// own; for a plain line or rectangle the two read the same (they differ only where an
+/// element's fill and stroke overlap).
+fn without_element_opacity(svg: &str) -> String {
+    const KEY: &str = " opacity=\"";
+    let mut out = String::with_capacity(svg.len() + svg.len() / 8);
+    let mut rest = svg;
+    while let Some(i) = rest.find(KEY) {
+        out.push_str(&rest[..i]);
+        let after = &rest[i + KEY.len()..];
+        let Some(end) = after.find('"') else {
+            rest = &rest[i..];
+            break;
+        };
+        let v = &after[..end];
+        if v != "1" {
+            out.push_str(&format!(" fill-opacity=\"{v}\" stroke-opacity=\"{v}\""));
+        }
+        rest = &after[end + 1..];
+    }
+    out.push_str(rest);
+    out
 }
 
 /// `c` at opacity `alpha` over white, as an opaque colour: a translucent SVG element is
