@@ -79,13 +79,7 @@ pub fn grasp_quality(
     edges: usize,
     rho: Option<f64>,
 ) -> GraspQuality {
-    let rho = rho.unwrap_or_else(|| {
-        contacts
-            .iter()
-            .map(|c| c.point.coords.norm())
-            .fold(0.0, f64::max)
-            .max(1e-6)
-    });
+    let rho = rho.unwrap_or_else(|| torque_scale(contacts));
     let w = wrenches(contacts, mu, edges.max(3), rho);
     let h = hull(&w, 6);
     GraspQuality {
@@ -95,6 +89,23 @@ pub fn grasp_quality(
         rank: h.rank,
         rho,
     }
+}
+
+/// ε alone: [`grasp_quality`]'s `epsilon` without the volume, whose determinant per facet
+/// costs about as much again.
+pub fn grasp_epsilon(contacts: &[Contact], mu: f64, edges: usize, rho: Option<f64>) -> f64 {
+    let rho = rho.unwrap_or_else(|| torque_scale(contacts));
+    let w = wrenches(contacts, mu, edges.max(3), rho);
+    hull_in(&w, 6, false).epsilon.max(0.0)
+}
+
+/// The default torque scale ρ: the largest contact distance from the reference point, m.
+fn torque_scale(contacts: &[Contact]) -> f64 {
+    contacts
+        .iter()
+        .map(|c| c.point.coords.norm())
+        .fold(0.0, f64::max)
+        .max(1e-6)
 }
 
 /// A convex hull, reduced to what the metrics need.
@@ -122,14 +133,15 @@ struct Facet {
     offset: f64,
 }
 
-fn dotn(a: &Pt, b: &Pt, d: usize) -> f64 {
-    (0..d).map(|k| a[k] * b[k]).sum()
+fn dotn<const D: usize>(a: &Pt, b: &Pt) -> f64 {
+    (0..D).map(|k| a[k] * b[k]).sum()
 }
 
 /// The unit normal and offset (`n·x = offset`) of the hyperplane through `d` points, by
 /// Gram–Schmidt on their differences and the coordinate axis farthest from their span;
 /// `None` when they are affinely dependent. Allocation-free.
-fn plane(pts: &[Pt], verts: &[u32], d: usize) -> Option<(Pt, f64)> {
+fn plane<const D: usize>(pts: &[Pt], verts: &[u32]) -> Option<(Pt, f64)> {
+    let d = D;
     let o = &pts[verts[0] as usize];
     let mut basis = [[0.0; MAX_DIM]; MAX_DIM];
     let mut scale: f64 = 0.0;
@@ -138,16 +150,16 @@ fn plane(pts: &[Pt], verts: &[u32], d: usize) -> Option<(Pt, f64)> {
         for k in 0..d {
             w[k] = pts[v as usize][k] - o[k];
         }
-        scale = scale.max(dotn(&w, &w, d).sqrt());
+        scale = scale.max(dotn::<D>(&w, &w).sqrt());
         for _ in 0..2 {
             for b in basis.iter().take(r) {
-                let c = dotn(&w, b, d);
+                let c = dotn::<D>(&w, b);
                 for k in 0..d {
                     w[k] -= c * b[k];
                 }
             }
         }
-        let n = dotn(&w, &w, d).sqrt();
+        let n = dotn::<D>(&w, &w).sqrt();
         if n.is_nan() || n <= 1e-12 * scale.max(1e-300) {
             return None;
         }
@@ -161,13 +173,13 @@ fn plane(pts: &[Pt], verts: &[u32], d: usize) -> Option<(Pt, f64)> {
         w[axis] = 1.0;
         for _ in 0..2 {
             for b in basis.iter().take(d - 1) {
-                let c = dotn(&w, b, d);
+                let c = dotn::<D>(&w, b);
                 for k in 0..d {
                     w[k] -= c * b[k];
                 }
             }
         }
-        let n = dotn(&w, &w, d).sqrt();
+        let n = dotn::<D>(&w, &w).sqrt();
         if n > best.1 {
             best = (w, n);
         }
@@ -179,11 +191,12 @@ fn plane(pts: &[Pt], verts: &[u32], d: usize) -> Option<(Pt, f64)> {
     for v in n.iter_mut().take(d) {
         *v /= len;
     }
-    Some((n, dotn(&n, o, d)))
+    Some((n, dotn::<D>(&n, o)))
 }
 
 /// |det| of the d×d matrix of rows `v_r − c`, by Gaussian elimination with partial pivoting.
-fn abs_det(pts: &[Pt], verts: &[u32], c: &Pt, d: usize) -> f64 {
+fn abs_det<const D: usize>(pts: &[Pt], verts: &[u32], c: &Pt) -> f64 {
+    let d = D;
     let mut m = [[0.0; MAX_DIM]; MAX_DIM];
     for r in 0..d {
         for k in 0..d {
@@ -218,7 +231,28 @@ fn abs_det(pts: &[Pt], verts: &[u32], c: &Pt, d: usize) -> f64 {
 /// # Panics
 /// If `d` exceeds [`MAX_DIM`] or a point has fewer than `d` coordinates.
 pub fn hull(points: &[Vec<f64>], d: usize) -> Hull {
-    assert!(d <= MAX_DIM, "hull: at most {MAX_DIM} dimensions");
+    hull_in(points, d, true)
+}
+
+/// [`hull`], with the volume only when `volume` (else 0): the dimension dispatched to a
+/// copy of the algorithm for each, so that its fixed-size loops unroll.
+fn hull_in(points: &[Vec<f64>], d: usize, volume: bool) -> Hull {
+    match d {
+        0 => hull_d::<0>(points, volume),
+        1 => hull_d::<1>(points, volume),
+        2 => hull_d::<2>(points, volume),
+        3 => hull_d::<3>(points, volume),
+        4 => hull_d::<4>(points, volume),
+        5 => hull_d::<5>(points, volume),
+        6 => hull_d::<6>(points, volume),
+        7 => hull_d::<7>(points, volume),
+        8 => hull_d::<8>(points, volume),
+        _ => panic!("hull: at most {MAX_DIM} dimensions"),
+    }
+}
+
+fn hull_d<const D: usize>(points: &[Vec<f64>], with_volume: bool) -> Hull {
+    let d = D;
     let degenerate = |rank| Hull {
         rank,
         epsilon: 0.0,
@@ -278,8 +312,8 @@ pub fn hull(points: &[Vec<f64>], d: usize) -> Hull {
     }
     let tol = 1e-12 * scale;
     let make = |verts: [u32; MAX_DIM]| -> Option<Facet> {
-        let (normal, offset) = plane(&pts, &verts[..d], d)?;
-        if dotn(&normal, &interior, d) - offset > 0.0 {
+        let (normal, offset) = plane::<D>(&pts, &verts[..d])?;
+        if dotn::<D>(&normal, &interior) - offset > 0.0 {
             let mut flipped = normal;
             flipped.iter_mut().for_each(|v| *v = -*v);
             Some(Facet {
@@ -312,7 +346,7 @@ pub fn hull(points: &[Vec<f64>], d: usize) -> Hull {
         }
         visible.clear();
         visible.extend(
-            (0..facets.len()).filter(|&f| dotn(&facets[f].normal, p, d) - facets[f].offset > tol),
+            (0..facets.len()).filter(|&f| dotn::<D>(&facets[f].normal, p) - facets[f].offset > tol),
         );
         if visible.is_empty() {
             continue;
@@ -365,10 +399,14 @@ pub fn hull(points: &[Vec<f64>], d: usize) -> Hull {
         .map(|f| f.offset)
         .fold(f64::INFINITY, f64::min);
     let fact: f64 = (1..=d).map(|k| k as f64).product();
-    let volume = facets
-        .iter()
-        .map(|f| abs_det(&pts, &f.verts[..d], &interior, d) / fact)
-        .sum();
+    let volume = if with_volume {
+        facets
+            .iter()
+            .map(|f| abs_det::<D>(&pts, &f.verts[..d], &interior) / fact)
+            .sum()
+    } else {
+        0.0
+    };
     Hull {
         rank,
         epsilon,
@@ -608,6 +646,26 @@ mod tests {
                 "mu {mu} k {k}: {} vs {want}",
                 h.epsilon
             );
+        }
+    }
+
+    #[test]
+    fn epsilon_alone_equals_the_full_metric_bit_for_bit() {
+        // Three fingers on a sphere (force closure) and two antipodal contacts (not).
+        let sphere: Vec<Contact> = (0..3)
+            .map(|k| {
+                let a = std::f64::consts::TAU * k as f64 / 3.0 + 0.2;
+                let p = Point3::new(0.03 * a.cos(), 0.03 * a.sin(), 0.004 * k as f64);
+                Contact {
+                    point: p,
+                    normal: -p.coords.normalize(),
+                }
+            })
+            .collect();
+        for (contacts, mu) in [(sphere, 0.6), (antipodal().to_vec(), 0.5)] {
+            let full = grasp_quality(&contacts, mu, CONE_EDGES, None);
+            let eps = grasp_epsilon(&contacts, mu, CONE_EDGES, None);
+            assert_eq!(eps.to_bits(), full.epsilon.to_bits());
         }
     }
 

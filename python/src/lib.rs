@@ -613,7 +613,10 @@ impl EnvCore {
                 let hand = &sc.hand;
                 let setup = sc.spec.setup(hand).map_err(|e| e.to_string())?;
                 let mut cfg = sc.spec.trial(hand).map_err(|e| e.to_string())?;
-                cfg.record = Recording::default();
+                cfg.record = Recording {
+                    grasp_quality: true,
+                    ..Recording::default()
+                };
                 let truth = std::sync::Arc::new(std::sync::Mutex::new(None));
                 let mut ctl = ChannelController {
                     observer: Observer::new(

@@ -34,7 +34,7 @@ pub const RECOVERY_MARGIN: f64 = 0.01;
 
 /// What a trial keeps of every control tick besides its scores. A scenario run keeps the
 /// taxels ([`Recording::SCENARIO`]; `scenario --quality` adds the per-tick ε); a Monte
-/// Carlo trial keeps nothing (it reports scores only).
+/// Carlo trial keeps nothing (it reports scores only: not even the end-of-trial ε).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Recording {
     /// The pressure readings, in [`TrialOutcome::taxels`] (`taxels.npy`).
@@ -43,6 +43,10 @@ pub struct Recording {
     /// [`TickRecord::quality_estimated`] and [`TickRecord::quality_true`]
     /// (`timeseries.csv`). Costs 1–3 ms a tick, 20–45 times the tick's own work.
     pub quality: bool,
+    /// The three end-of-trial ε (planned, estimated, true: [`TrialOutcome::quality`],
+    /// summary.json's `grasp_quality`). Each is a 6-D convex hull, 2–4 ms a trial: a Monte
+    /// Carlo trial, whose records do not report them, skips them.
+    pub grasp_quality: bool,
     /// Replay frames ([`TrialOutcome::replay`]): every body's pose and the true contacts,
     /// after every physics step or at every control tick (`None`: none, the default).
     pub frames: Option<FrameRate>,
@@ -53,12 +57,14 @@ impl Recording {
     pub const SCENARIO: Recording = Recording {
         taxels: true,
         quality: false,
+        grasp_quality: true,
         frames: None,
     };
     /// The taxels and the per-tick ε (`scenario --quality`); no replay frames.
     pub const ALL: Recording = Recording {
         taxels: true,
         quality: true,
+        grasp_quality: true,
         frames: None,
     };
 }

@@ -70,7 +70,8 @@ pub struct SqueezeFigures {
 }
 
 /// The Ferrari–Canny ε of a trial's grasp ([`crate::quality`], 8-edge cones, N per N of
-/// total normal force), from three sources. `None`: no contact to score.
+/// total normal force), from three sources. `None`: no contact to score, or not computed
+/// (without [`super::Recording::grasp_quality`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct QualityFigures {
     /// The plan's contacts and pad normals; torques about their centroid (the plan knows

@@ -620,7 +620,9 @@ impl<'a> Trial<'a> {
             })
             .collect();
         let plan_error = (!errs.is_empty()).then(|| errs.iter().sum::<f64>() / errs.len() as f64);
-        let quality = {
+        let quality = if !self.cfg.record.grasp_quality {
+            QualityFigures::default()
+        } else {
             let planned: Vec<_> = self
                 .plan
                 .c_des
@@ -744,7 +746,7 @@ fn epsilon(
     about: Option<nalgebra::Point3<f64>>,
     mu: f64,
 ) -> Option<f64> {
-    use crate::quality::{CONE_EDGES, Contact, grasp_quality};
+    use crate::quality::{CONE_EDGES, Contact, grasp_epsilon};
     if c.is_empty() {
         return None;
     }
@@ -759,5 +761,5 @@ fn epsilon(
             normal: *n,
         })
         .collect();
-    Some(grasp_quality(&contacts, mu, CONE_EDGES, None).epsilon)
+    Some(grasp_epsilon(&contacts, mu, CONE_EDGES, None))
 }
