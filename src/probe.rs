@@ -4,10 +4,27 @@
 //! panic hook). Thread-local depth counters: two accesses per marked call.
 
 use std::cell::Cell;
+use std::thread::LocalKey;
 
 thread_local! {
     static DEPTH: Cell<u32> = const { Cell::new(0) };
     static CAUGHT: Cell<u32> = const { Cell::new(0) };
+}
+
+/// One level of a depth counter, held while alive.
+struct Mark(&'static LocalKey<Cell<u32>>);
+
+impl Mark {
+    fn enter(counter: &'static LocalKey<Cell<u32>>) -> Mark {
+        counter.with(|d| d.set(d.get() + 1));
+        Mark(counter)
+    }
+}
+
+impl Drop for Mark {
+    fn drop(&mut self) {
+        self.0.with(|d| d.set(d.get() - 1));
+    }
 }
 
 /// Whether the current thread is inside an engine call whose panics are caught and
@@ -18,19 +35,16 @@ pub fn in_caught_call() -> bool {
 }
 
 /// While alive, the current thread counts as inside a caught engine call.
-pub(crate) struct Caught(());
+pub(crate) struct Caught {
+    _mark: Mark,
+}
 
 impl Caught {
     /// Enters a caught stretch.
     pub(crate) fn enter() -> Caught {
-        CAUGHT.with(|d| d.set(d.get() + 1));
-        Caught(())
-    }
-}
-
-impl Drop for Caught {
-    fn drop(&mut self) {
-        CAUGHT.with(|d| d.set(d.get() - 1));
+        Caught {
+            _mark: Mark::enter(&CAUGHT),
+        }
     }
 }
 
@@ -40,18 +54,15 @@ pub fn in_dependency() -> bool {
 }
 
 /// While alive, the current thread counts as inside a third-party call.
-pub(crate) struct Dependency(());
+pub(crate) struct Dependency {
+    _mark: Mark,
+}
 
 impl Dependency {
     /// Enters a marked stretch.
     pub(crate) fn enter() -> Dependency {
-        DEPTH.with(|d| d.set(d.get() + 1));
-        Dependency(())
-    }
-}
-
-impl Drop for Dependency {
-    fn drop(&mut self) {
-        DEPTH.with(|d| d.set(d.get() - 1));
+        Dependency {
+            _mark: Mark::enter(&DEPTH),
+        }
     }
 }
