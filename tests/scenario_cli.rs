@@ -514,8 +514,18 @@ fn a_negative_seed_is_a_range_error_not_a_flag() {
     );
 }
 
+/// Also the regression of the clamp-backtrace defect: with two substeps the NaN state of
+/// the first reached `f32::clamp` in Rapier's motor constraint within the same step. The
+/// panic, located in `core`, was caught as a divergence, but the CLI's panic hook, which
+/// recognised engine panics by their file, printed its message and backtrace.
 #[test]
 fn a_diverging_hand_is_reported_diverged_and_never_passes() {
+    for world in ["", "[world]\ndt = 0.002\nsolver_iterations = 2\n\n"] {
+        diverging_hand_run(world);
+    }
+}
+
+fn diverging_hand_run(world: &str) {
     let text = std::fs::read_to_string("scenarios/three_finger.toml")
         .unwrap()
         .replace(
@@ -525,7 +535,8 @@ fn a_diverging_hand_is_reported_diverged_and_never_passes() {
                 .display()
                 .to_string(),
         )
-        .replace("held = true", "held = false");
+        .replace("held = true", "held = false")
+        .replacen("[hand]", &format!("{world}[hand]"), 1);
     let dir = tmp();
     let p = dir.join("d.toml");
     std::fs::write(&p, text).unwrap();
