@@ -48,6 +48,29 @@ impl Caught {
     }
 }
 
+/// Installs (once per process, chained before the hook that was in place) a panic hook
+/// that keeps quiet about panics inside a caught engine call ([`in_caught_call`]) or
+/// located in Rapier or Parry: [`World::step`](crate::sim::World::step) catches them and
+/// reports a divergence, so their message and backtrace would only alarm. A NaN reaching
+/// `f32::clamp` in Rapier's motor constraint panics at a location in `core`, which is why
+/// the engine call, not the location, is the test. Used by the CLI and the Python module.
+pub fn quiet_caught_panics() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            let engine = in_caught_call()
+                || info.location().is_some_and(|l| {
+                    let f = l.file();
+                    f.contains("rapier3d") || f.contains("parry3d")
+                });
+            if !engine {
+                previous(info);
+            }
+        }));
+    });
+}
+
 /// Whether the current thread is inside a marked third-party call.
 pub fn in_dependency() -> bool {
     DEPTH.with(|d| d.get() > 0)

@@ -1054,6 +1054,8 @@ fn unique_temp_dir() -> PyResult<PathBuf> {
 
 #[pymodule]
 fn _tactile_grasp(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    // A diverging world's caught engine panic is reported as the outcome, not printed.
+    tactile_grasp::probe::quiet_caught_panics();
     m.add_function(wrap_pyfunction!(load_hand, m)?)?;
     m.add_function(wrap_pyfunction!(validate, m)?)?;
     m.add_function(wrap_pyfunction!(run_scenario, m)?)?;

@@ -3,6 +3,7 @@
 import json
 import os
 import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -211,3 +212,25 @@ def test_a_trial_stepped_from_python_equals_the_same_controller_run_by_run_scena
         assert t.summary["outcome"][k] == ref.outcome[k], k
     with pytest.raises(tg.RunError, match="ended"):
         t.step(np.zeros(12))
+
+
+def test_a_diverging_world_is_an_outcome_without_a_backtrace(tmp_path):
+    # Regression, the clamp-backtrace defect: with two substeps a diverging hand's NaN
+    # reaches f32::clamp inside Rapier's step; the module reports the divergence and must
+    # not print the caught panic (the module installs the CLI's quiet hook).
+    text = open(os.path.join(ROOT, "scenarios", "three_finger.toml")).read()
+    text = text.replace(
+        "../assets/hands/three_finger/hand.toml",
+        os.path.join(ROOT, "tests", "fixtures", "diverging_hand", "hand.toml"),
+    ).replace("[hand]", "[world]\ndt = 0.002\nsolver_iterations = 2\n\n[hand]", 1)
+    p = tmp_path / "d.toml"
+    p.write_text(text)
+    code = (
+        "import tactile_grasp as tg, sys\n"
+        f"r = tg.run_scenario({str(p)!r})\n"
+        "print(r.outcome['result'], r.outcome['diverged'])\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["diverged", "True"], out.stdout
+    assert "panicked" not in out.stderr, out.stderr

@@ -139,21 +139,9 @@ fn main() -> ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
-    // A panic inside the physics engine (on a non-finite state) is caught by `World::step`
-    // and reported as a divergence: it needs no backtrace on the terminal. It is recognised
-    // by the engine call it happens in, wherever its location (a NaN reaching `f32::clamp`
-    // in Rapier's motor constraint panics in `core`).
-    let default_hook = std::panic::take_hook();
-    std::panic::set_hook(Box::new(move |info| {
-        let engine = tactile_grasp::probe::in_caught_call()
-            || info.location().is_some_and(|l| {
-                let f = l.file();
-                f.contains("rapier3d") || f.contains("parry3d")
-            });
-        if !engine {
-            default_hook(info);
-        }
-    }));
+    // A panic inside the physics engine is caught and reported as a divergence: no
+    // backtrace on the terminal.
+    tactile_grasp::probe::quiet_caught_panics();
     let result = match Cli::parse().command {
         Command::Scenario(a) => scenario::run(a),
         Command::Check(a) => check::run(a),
