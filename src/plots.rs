@@ -85,13 +85,6 @@ fn without_element_opacity(svg: &str) -> String {
     out
 }
 
-/// `c` at opacity `alpha` over white, as an opaque colour: a translucent SVG element is
-/// rendered through a layer the size of the whole plot.
-fn faded(c: RGBColor, alpha: f64) -> RGBColor {
-    let f = |v: u8| (alpha * v as f64 + (1.0 - alpha) * 255.0).round() as u8;
-    RGBColor(f(c.0), f(c.1), f(c.2))
-}
-
 /// A named line: label, colour, thin (a reference line), points.
 type Series = (String, RGBColor, bool, Vec<(f64, f64)>);
 
@@ -151,7 +144,7 @@ fn series_plot(
         }
         for (name, color, thin, pts) in series {
             let style = if *thin {
-                faded(*color, 0.55).stroke_width(1)
+                color.mix(0.55).stroke_width(1)
             } else {
                 color.stroke_width(2)
             };
@@ -169,7 +162,7 @@ fn series_plot(
         }
         chart
             .configure_series_labels()
-            .background_style(WHITE)
+            .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
             .label_font(("sans-serif", 13))
             .position(SeriesLabelPosition::LowerRight)
@@ -418,7 +411,7 @@ pub fn robustness_plot(
         }
         chart
             .configure_series_labels()
-            .background_style(WHITE)
+            .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
             .label_font(("sans-serif", 13))
             .position(SeriesLabelPosition::LowerLeft)

@@ -203,6 +203,28 @@ pub fn steps_per_period(hz: f64, dt: f64, key: &str) -> Result<usize, FieldError
     }
 }
 
+/// A rate given in Hz (`rate_hz`) or in physics steps (`rate_divisor`), at most one of
+/// them, as physics steps of `dt` s; `default_hz` when neither is given (`None`: no
+/// rate, `Ok(None)`). Errors carry the key `rate_hz`.
+pub fn rate_steps(
+    rate_hz: Option<f64>,
+    rate_divisor: Option<usize>,
+    dt: f64,
+    default_hz: Option<f64>,
+) -> Result<Option<usize>, FieldError> {
+    match (rate_hz, rate_divisor) {
+        (Some(_), Some(_)) => Err(FieldError::new(
+            "rate_hz",
+            "give rate_hz or rate_divisor, not both",
+        )),
+        (None, Some(r)) => Ok(Some(r)),
+        (hz, None) => hz
+            .or(default_hz)
+            .map(|hz| steps_per_period(hz, dt, "rate_hz"))
+            .transpose(),
+    }
+}
+
 /// `Ok` when no entry of `v` repeats an earlier one; else the error at `key.i` of the
 /// first repeat (`'qp' is listed twice`).
 pub fn distinct<T: PartialEq + Display>(v: &[T], key: &str) -> Result<(), FieldError> {
@@ -264,6 +286,8 @@ pub mod limits {
     pub const DURATION: f64 = 3600.0;
     /// Largest number of solver iterations (substeps) or inner PGS iterations per step.
     pub const ITERATIONS: usize = 64;
+    /// Range of the speculative-contact distance, m.
+    pub const PREDICTION_DISTANCE: (f64, f64) = (1e-4, 0.1);
     /// Largest number of physics steps of one trial (closing phase and main phase):
     /// about 2 h at 1 ms, or an hour of wall time at the slowest settings.
     pub const STEPS: f64 = 10_000_000.0;

@@ -108,8 +108,8 @@ impl Scenario {
         )?;
         within(
             w.prediction_distance,
-            1e-4,
-            0.1,
+            limits::PREDICTION_DISTANCE.0,
+            limits::PREDICTION_DISTANCE.1,
             "world.prediction_distance",
             "a distance",
             "m",

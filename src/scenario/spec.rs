@@ -10,7 +10,7 @@ use crate::runner::TrialConfig;
 use crate::sim::WorldConfig;
 use crate::tactile::SensorModel;
 use crate::timeline::Perturbation;
-use crate::validate::{FieldError, steps_per_period};
+use crate::validate::{FieldError, rate_steps};
 use nalgebra::Isometry3;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -338,12 +338,14 @@ impl SensorSpec {
     /// here applied. An error (key relative to `[sensor]`) when the sample rate does not
     /// divide into whole steps, or when both `rate_hz` and `rate_divisor` are given.
     pub fn model(&self, dt: f64) -> Result<SensorModel, FieldError> {
-        let mut m = match self.preset {
-            None => SensorModel::default(),
-            Some(p) if self.rate_hz.is_none() && self.rate_divisor.is_none() => p.model(dt)?,
-            // A rate given here replaces the preset's, which then need not divide dt.
-            Some(p) => p.model(p.rate_hz().map_or(dt, |hz| 1.0 / hz))?,
-        };
+        let preset_hz = self.preset.and_then(|p| p.rate_hz());
+        let mut m = self
+            .preset
+            .map_or_else(SensorModel::default, |p| p.figures());
+        // A rate given here replaces the preset's, which then need not divide dt.
+        if let Some(r) = rate_steps(self.rate_hz, self.rate_divisor, dt, preset_hz)? {
+            m.rate_divisor = r;
+        }
         let set = |dst: &mut f64, v: Option<f64>| {
             if let Some(v) = v {
                 *dst = v;
@@ -360,17 +362,6 @@ impl SensorSpec {
         set(&mut m.lag_tau, self.lag_tau);
         if let Some(b) = self.adc_bits {
             m.adc_bits = (b > 0).then_some(b);
-        }
-        match (self.rate_hz, self.rate_divisor) {
-            (Some(_), Some(_)) => {
-                return Err(FieldError::new(
-                    "rate_hz",
-                    "give rate_hz or rate_divisor, not both",
-                ));
-            }
-            (Some(hz), None) => m.rate_divisor = steps_per_period(hz, dt, "rate_hz")?,
-            (None, Some(r)) => m.rate_divisor = r,
-            (None, None) => {}
         }
         if let Some(l) = self.latency {
             m.latency = l;
@@ -482,18 +473,14 @@ impl ControllerSpec {
     /// applied). An error (key relative to `[controller]`) when the control rate does not
     /// divide into whole steps, or when both `rate_hz` and `rate_divisor` are given.
     pub fn config(&self, dt: f64) -> Result<ControllerConfig, FieldError> {
+        let rate = rate_steps(
+            self.rate_hz,
+            self.rate_divisor,
+            dt,
+            Some(crate::refine::CONTROL_RATE_HZ),
+        )?;
         let mut c = ControllerConfig {
-            rate_divisor: match (self.rate_hz, self.rate_divisor) {
-                (Some(_), Some(_)) => {
-                    return Err(FieldError::new(
-                        "rate_hz",
-                        "give rate_hz or rate_divisor, not both",
-                    ));
-                }
-                (Some(hz), None) => steps_per_period(hz, dt, "rate_hz")?,
-                (None, Some(r)) => r,
-                (None, None) => steps_per_period(crate::refine::CONTROL_RATE_HZ, dt, "rate_hz")?,
-            },
+            rate_divisor: rate.expect("a default rate"),
             ..ControllerConfig::default()
         };
         if let Some(v) = self.slip_margin {

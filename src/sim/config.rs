@@ -34,8 +34,9 @@ pub struct WorldConfig {
     /// 0.002). It must exceed how far two surfaces close in one step (2 mm: 2 m/s at
     /// dt = 1 ms, beyond any finger or perturbation speed of the shipped scenarios).
     /// Rapier's own default, 0.02, kept 25 speculative contacts at 1–7 mm on the
-    /// four-finger cube grasp against 5 carrying load, each one a constraint row for the
-    /// solver; at 2 mm the outcomes agree to 1 µm and the step is 1.3× faster.
+    /// four-finger cube grasp against 5 carrying load, each one three constraint rows for
+    /// the solver; at 2 mm every shipped scenario keeps its result and the physics is
+    /// 1.28× faster (one study count moved: the README's Round 3).
     pub prediction_distance: f64,
     /// Friction coefficient of the hand's surfaces (default 1.0). The effective friction
     /// of a hand–object contact is `min(hand_friction, object.friction)`.
@@ -109,10 +110,11 @@ impl WorldConfig {
         let positive = |v, k| crate::validate::positive(v, k).map_err(SimError::Config);
         positive(self.dt, "dt")?;
         positive(self.length_unit, "length_unit")?;
+        let (lo, hi) = crate::validate::limits::PREDICTION_DISTANCE;
         crate::validate::within(
             self.prediction_distance,
-            1e-4,
-            0.1,
+            lo,
+            hi,
             "prediction_distance",
             "a distance",
             "m",

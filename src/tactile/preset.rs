@@ -87,11 +87,17 @@ impl SensorPreset {
     /// The sensor model at a physics step of `dt` s: an error (key `rate_hz`) when the
     /// preset's sample period is not a whole number of steps.
     pub fn model(&self, dt: f64) -> Result<SensorModel, crate::validate::FieldError> {
-        let rate_divisor = match self.rate_hz() {
-            Some(hz) => crate::validate::steps_per_period(hz, dt, "rate_hz")?,
-            None => 1,
-        };
-        Ok(match self {
+        let rate_divisor = crate::validate::rate_steps(None, None, dt, self.rate_hz())?;
+        Ok(SensorModel {
+            rate_divisor: rate_divisor.unwrap_or(1),
+            ..self.figures()
+        })
+    }
+
+    /// The preset's figures, sampling every physics step (its rate, [`Self::rate_hz`], is
+    /// applied by [`Self::model`]).
+    pub(crate) fn figures(&self) -> SensorModel {
+        match self {
             SensorPreset::Ideal => SensorModel::default(),
             SensorPreset::CapacitiveFingertip => SensorModel {
                 gain_std: 0.10,
@@ -101,7 +107,6 @@ impl SensorPreset {
                 adc_bits: Some(12),
                 full_scale: 200e3,
                 dead_fraction: 0.02,
-                rate_divisor,
                 latency: 1,
                 lag_tau: 0.01,
                 ..SensorModel::default()
@@ -114,12 +119,11 @@ impl SensorPreset {
                 adc_bits: Some(16),
                 full_scale: 133e3,
                 dead_fraction: 0.02,
-                rate_divisor,
                 latency: 1,
                 lag_tau: 0.005,
                 ..SensorModel::default()
             },
-        })
+        }
     }
 
     /// Where each figure comes from.
