@@ -68,6 +68,10 @@ const HAND: Group = Group::GROUP_1;
 const OBJECT: Group = Group::GROUP_2;
 const GROUND: Group = Group::GROUP_3;
 
+/// Distance within which a joint's limit row is armed in Rapier whatever the joint's rate,
+/// rad or m (see `World::arm_limits`): 0.01.
+pub const LIMIT_ARM_MARGIN: f32 = 0.01;
+
 /// Handles of the hand in the Rapier world.
 #[derive(Clone, Debug)]
 struct HandHandles {

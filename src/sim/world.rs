@@ -30,6 +30,7 @@ impl World {
             let pose = iso_to_glam(&self.palm_target);
             self.pw.bodies[w].set_next_kinematic_position(pose);
         }
+        self.arm_limits();
         let stepped = {
             let _rapier = crate::probe::Dependency::enter();
             let _caught = crate::probe::Caught::enter();
@@ -47,6 +48,46 @@ impl World {
             StepStatus::Diverged
         } else {
             StepStatus::Ok
+        }
+    }
+
+    /// Enables each joint's limit in Rapier only while the joint is within reach of it.
+    ///
+    /// Rapier builds a limit row for every joint with limits, every substep, whether or
+    /// not the joint is near them; away from its limits the row's impulse bounds are
+    /// [0, 0] and it changes nothing, but its build (a solve with the chain's mass matrix)
+    /// and its PGS passes still cost. A row matters only once the joint is beyond a
+    /// limit at the start of a substep, so it is armed when the joint is within one
+    /// step's travel (at twice its current rate, plus [`LIMIT_ARM_MARGIN`]) of a limit.
+    /// The motor's velocity clamp, which also reads the limits, is likewise inactive
+    /// inside them. The same dynamics at less cost (`tests/recorded.rs` holds the
+    /// outputs to the bit).
+    fn arm_limits(&mut self) {
+        let dt = self.pw.integration_parameters.dt;
+        for (j, h) in self.hand.joints.iter().enumerate() {
+            let (lo, hi) = (self.lower[j] as f32, self.upper[j] as f32);
+            if !(lo.is_finite() && hi.is_finite()) {
+                continue;
+            }
+            let (axis, coord) = match self.joint_kinds[j] {
+                JointKind::Revolute => (JointAxis::AngX, 3),
+                JointKind::Prismatic => (JointAxis::LinX, 0),
+            };
+            let Some((mb, link)) = self.pw.multibody_joints.get_mut(*h) else {
+                continue;
+            };
+            let rate = mb.joint_velocity(mb.link(link).expect("link"))[0];
+            let l = mb.link_mut(link).expect("link");
+            let q = l.joint.coords()[coord];
+            let reach = 2.0 * rate.abs() * dt + LIMIT_ARM_MARGIN;
+            let near = q < lo + reach || q > hi - reach;
+            let data = &mut l.joint.data;
+            let armed = data.limit_axes.contains(axis.into());
+            if near && !armed {
+                data.set_limits(axis, [lo, hi]);
+            } else if !near && armed {
+                data.limit_axes.remove(axis.into());
+            }
         }
     }
 
