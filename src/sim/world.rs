@@ -424,3 +424,71 @@ impl World {
         (self.lower[j] - v).max(v - self.upper[j]).max(0.0)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Regression for `arm_limits`: a finger driven into its limit by a torque, with its
+    /// servo off, moves exactly as with Rapier's limit rows always built (a world stepped
+    /// without the arming), stops at the limit, and would pass it without the limit.
+    #[test]
+    fn armed_limits_stop_a_joint_exactly_as_limits_always_on() {
+        let hand = HandModel::load(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/assets/hands/four_finger/hand.toml"
+        ))
+        .unwrap();
+        let mcp = hand
+            .joints
+            .iter()
+            .position(|j| j.name == "index_mcp")
+            .unwrap();
+        let upper = hand.joints[mcp].upper;
+        let cfg = WorldConfig {
+            ground: None,
+            ..Default::default()
+        };
+        let world = || {
+            let mut w = World::new(&cfg, &hand, &HandPlacement::default()).unwrap();
+            w.set_joint_gains(mcp, 0.0, 0.0, 0.0).unwrap();
+            // Flexion of index_mcp (axis -y at the open pose), on the link it moves.
+            let link = w.hand.bodies[mcp + 1];
+            w.pw.bodies[link].add_torque(Vector::new(0.0, -0.6, 0.0), true);
+            w
+        };
+        let trajectory = |mut w: World, how: &dyn Fn(&mut World)| -> Vec<f64> {
+            (0..600)
+                .map(|_| {
+                    how(&mut w);
+                    w.joint_positions()[mcp]
+                })
+                .collect()
+        };
+        let armed = trajectory(world(), &|w| {
+            assert_eq!(w.step(), StepStatus::Ok);
+        });
+        // Rapier as built: every limit row every step.
+        let always = trajectory(world(), &|w| w.pw.step());
+        let mut free = world();
+        for h in &free.hand.joints {
+            let (mb, link) = free.pw.multibody_joints.get_mut(*h).unwrap();
+            mb.link_mut(link).unwrap().joint.data.limit_axes = JointAxesMask::empty();
+        }
+        let free = trajectory(free, &|w| w.pw.step());
+
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&armed), bits(&always), "trajectories differ");
+        let peak = armed.iter().copied().fold(f64::MIN, f64::max);
+        assert!(
+            peak > upper - 0.01,
+            "the joint never reached its limit: {peak}"
+        );
+        assert!(
+            peak < upper + 0.01,
+            "the limit did not hold: {peak} > {upper}"
+        );
+        let free_peak = free.iter().copied().fold(f64::MIN, f64::max);
+        assert!(free_peak > upper + 0.1, "without a limit: {free_peak}");
+    }
+}
