@@ -100,7 +100,8 @@ impl TactileSystem {
     pub fn step_with_maps(&mut self, maps: &[PadMap], dt: f64) -> bool {
         let mut sampled = false;
         for (i, s) in self.sensors.iter_mut().enumerate() {
-            sampled |= s.step(&maps[i], dt, &mut self.readings[i]);
+            // The readings are ours alone, so each still holds the previous step's.
+            sampled |= s.step_kept(&maps[i], dt, &mut self.readings[i]);
         }
         sampled
     }

@@ -162,6 +162,9 @@ pub struct PadSensor {
     steps: u64,
     samples: u64,
     started: bool,
+    /// The output changed other than by a sample (a new latency): the next
+    /// [`Self::step_kept`] writes it.
+    reemit: bool,
 }
 
 impl PadSensor {
@@ -209,6 +212,7 @@ impl PadSensor {
             steps: 0,
             samples: 0,
             started: false,
+            reemit: true,
         }
     }
 
@@ -246,6 +250,7 @@ impl PadSensor {
         self.ring = vec![newest; latency + 1];
         self.head = 0;
         self.model.latency = latency;
+        self.reemit = true;
     }
 
     /// Changes the noise level from now on (e.g. a noise burst), Pa.
@@ -256,6 +261,25 @@ impl PadSensor {
     /// Advances one physics step of length `dt` with the true map; writes the reading into
     /// `out` and returns whether a new sample was taken this step.
     pub fn step(&mut self, truth: &PadMap, dt: f64, out: &mut Reading) -> bool {
+        let sampled = self.advance(truth, dt);
+        self.emit(out);
+        sampled
+    }
+
+    /// [`Self::step`] for a caller that keeps `out` from the previous step: the reading
+    /// changes only when a sample is taken, so only then is it written.
+    pub(crate) fn step_kept(&mut self, truth: &PadMap, dt: f64, out: &mut Reading) -> bool {
+        let sampled = self.advance(truth, dt);
+        if sampled || self.reemit {
+            self.emit(out);
+            self.reemit = false;
+        }
+        sampled
+    }
+
+    /// The lag filter at the physics rate, and a new sample in the latency ring when one
+    /// is due; returns whether one was taken.
+    fn advance(&mut self, truth: &PadMap, dt: f64) -> bool {
         let n = self.len();
         let m = &self.model;
         // Lag, at the physics rate (channel-major state).
@@ -280,7 +304,6 @@ impl PadSensor {
         self.started = true;
         self.steps += 1;
         if !(self.steps - 1).is_multiple_of(m.rate_divisor as u64) {
-            self.emit(out);
             return false;
         }
         let dt_sample = dt * m.rate_divisor as f64;
@@ -343,7 +366,6 @@ impl PadSensor {
             }
         }
         self.samples += 1;
-        self.emit(out);
         true
     }
 
@@ -398,5 +420,58 @@ fn crosstalk(src: &[f64], out: &mut [f64], rows: usize, cols: usize, c: f64) {
             }
             out[k] = own * src[k] + c * leak;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `step_kept` (the reading written only when it changes) gives the same reading as
+    /// `step` (written every step) at every step: through lag, noise, drift, sampling at a
+    /// tenth of the physics rate, latency and a latency change between two samples.
+    #[test]
+    fn a_kept_reading_equals_one_written_every_step() {
+        let model = SensorModel {
+            noise_std: 50.0,
+            drift_std: 5.0,
+            rate_divisor: 10,
+            latency: 2,
+            lag_tau: 0.005,
+            ..Default::default()
+        };
+        let (rows, cols) = (4, 4);
+        let mut every = PadSensor::new(&model, rows, cols, true, 9);
+        let mut kept = PadSensor::new(&model, rows, cols, true, 9);
+        let (mut a, mut b) = (Reading::zeros(16, true), Reading::zeros(16, true));
+        let mut truth = PadMap::zeros(16, true);
+        let mut changed = 0;
+        for i in 0..400 {
+            for k in 0..16 {
+                let x = (i as f64 * 0.01 + k as f64).sin();
+                truth.pressure[k] = 1000.0 * (1.0 + x);
+                truth.shear[k] = Vector3::new(100.0 * x, -50.0 * x, 0.0);
+            }
+            if i == 123 {
+                every.set_latency(5);
+                kept.set_latency(5);
+            }
+            let before = b.pressure().to_vec();
+            assert_eq!(
+                every.step(&truth, 0.001, &mut a),
+                kept.step_kept(&truth, 0.001, &mut b)
+            );
+            if b.pressure() != before.as_slice() {
+                changed += 1;
+            }
+            let bits = |r: &Reading| {
+                let mut v: Vec<u64> = r.pressure().iter().map(|x| x.to_bits()).collect();
+                v.extend(r.shear().iter().flat_map(|s| s.iter().map(|x| x.to_bits())));
+                v
+            };
+            assert_eq!(bits(&a), bits(&b), "step {i}");
+        }
+        // The readings did move: the comparison is not between two constant outputs.
+        assert!(changed > 30, "{changed} changes");
     }
 }

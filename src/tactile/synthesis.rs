@@ -386,20 +386,24 @@ pub fn partial_slip_traction(
     // need G(u) = (μ F_n − f_t) / (μ p₀).
     let target = (cap - f_t) / (mu * p0);
     // Only the loaded taxels enter G (an unloaded one has s² − u ≤ 0 for every u in
-    // [0, 1]), in map order so that the sums are the same.
+    // [0, 1]), in map order so that the sums are the same; each as (s², a), the two
+    // factors the iterations need.
     scratch.clear();
     scratch.extend(
         pressure
             .iter()
             .zip(taxels)
             .filter(|(p, _)| **p > 0.0)
-            .map(|(p, t)| (p / p0, t.area)),
+            .map(|(p, t)| {
+                let s = p / p0;
+                (s * s, t.area)
+            }),
     );
     let active = &*scratch;
     let g = |u: f64| -> (f64, f64) {
         let (mut v, mut d) = (0.0, 0.0);
-        for &(s, area) in active {
-            let x = s * s - u;
+        for &(s2, area) in active {
+            let x = s2 - u;
             if x > 0.0 {
                 let r = x.sqrt();
                 v += area * r;
