@@ -68,6 +68,15 @@ const HAND: Group = Group::GROUP_1;
 const OBJECT: Group = Group::GROUP_2;
 const GROUND: Group = Group::GROUP_3;
 
+/// A joint's free axis in Rapier's joint frame (its x axis) and that axis's index in the
+/// joint's coordinates ([`MultibodyJoint::coords`]).
+fn free_axis(kind: JointKind) -> (JointAxis, usize) {
+    match kind {
+        JointKind::Revolute => (JointAxis::AngX, 3),
+        JointKind::Prismatic => (JointAxis::LinX, 0),
+    }
+}
+
 /// Distance within which a joint's limit row is armed in Rapier whatever the joint's rate,
 /// rad or m (see `World::arm_limits`): 0.01.
 pub const LIMIT_ARM_MARGIN: f32 = 0.01;

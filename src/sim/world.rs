@@ -60,8 +60,8 @@ impl World {
     /// limit at the start of a substep, so it is armed when the joint is within one
     /// step's travel (at twice its current rate, plus [`LIMIT_ARM_MARGIN`]) of a limit.
     /// The motor's velocity clamp, which also reads the limits, is likewise inactive
-    /// inside them. The same dynamics at less cost (`tests/recorded.rs` holds the
-    /// outputs to the bit).
+    /// inside them. The same dynamics at less cost (the unit test below compares it with
+    /// the limit rows always built, bit for bit).
     fn arm_limits(&mut self) {
         let dt = self.pw.integration_parameters.dt;
         for (j, h) in self.hand.joints.iter().enumerate() {
@@ -69,10 +69,7 @@ impl World {
             if !(lo.is_finite() && hi.is_finite()) {
                 continue;
             }
-            let (axis, coord) = match self.joint_kinds[j] {
-                JointKind::Revolute => (JointAxis::AngX, 3),
-                JointKind::Prismatic => (JointAxis::LinX, 0),
-            };
+            let (axis, coord) = free_axis(self.joint_kinds[j]);
             let Some((mb, link)) = self.pw.multibody_joints.get_mut(*h) else {
                 continue;
             };
@@ -182,10 +179,7 @@ impl World {
 
     fn push_targets(&mut self) {
         for (j, h) in self.hand.joints.iter().enumerate() {
-            let axis = match self.joint_kinds[j] {
-                JointKind::Revolute => JointAxis::AngX,
-                JointKind::Prismatic => JointAxis::LinX,
-            };
+            let (axis, _) = free_axis(self.joint_kinds[j]);
             let (k, d, t) = self.gains[j];
             if let Some((mb, link)) = self.pw.multibody_joints.get_mut(*h) {
                 let data = &mut mb.link_mut(link).expect("link").joint.data;
@@ -207,10 +201,7 @@ impl World {
         for (j, h) in self.hand.joints.iter().enumerate() {
             let (mb, link) = self.pw.multibody_joints.get(*h).expect("joint");
             let c = mb.link(link).expect("link").joint.coords();
-            out[j] = match self.joint_kinds[j] {
-                JointKind::Revolute => c[3] as f64,
-                JointKind::Prismatic => c[0] as f64,
-            };
+            out[j] = c[free_axis(self.joint_kinds[j]).1] as f64;
         }
     }
 
@@ -402,10 +393,7 @@ impl World {
         for (j, h) in self.hand.joints.iter().enumerate() {
             let (mb, link) = self.pw.multibody_joints.get(*h).expect("joint");
             let c = mb.link(link).expect("link").joint.coords();
-            let v = match self.joint_kinds[j] {
-                JointKind::Revolute => c[3] as f64,
-                JointKind::Prismatic => c[0] as f64,
-            };
+            let v = c[free_axis(self.joint_kinds[j]).1] as f64;
             worst = worst.max(self.violation(j, v));
         }
         worst
