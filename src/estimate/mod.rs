@@ -214,6 +214,38 @@ pub struct PadEstimator {
     dead: Vec<bool>,
     weights: Vec<f64>,
     lit_neighbours: Vec<u8>,
+    /// The pad-frame result of the last update, which a repeat of its reading reuses
+    /// ([`Self::update_repeat`]); `None` before the first and after a tare.
+    last: Option<PadFrameEstimate>,
+}
+
+/// The part of an estimate that does not depend on the pad pose: the estimate with its
+/// vectors and points in the pad frame, or no load at all.
+#[derive(Clone, Copy, Debug)]
+enum PadFrameEstimate {
+    /// No taxel above the threshold.
+    Unloaded,
+    /// A load; `cop`, `normal` and `f_t` are in the pad frame.
+    Loaded(ContactEstimate),
+}
+
+impl PadFrameEstimate {
+    /// The estimate with the pad pose `pad_pose` (pad frame → output frame).
+    fn place(&self, pad_pose: &Isometry3<f64>) -> ContactEstimate {
+        match self {
+            PadFrameEstimate::Unloaded => ContactEstimate {
+                cop: pad_pose * Point3::origin(),
+                normal: pad_pose * Vector3::z(),
+                ..Default::default()
+            },
+            PadFrameEstimate::Loaded(e) => ContactEstimate {
+                cop: pad_pose * e.cop_pad,
+                normal: pad_pose * e.normal,
+                f_t: pad_pose * e.f_t,
+                ..*e
+            },
+        }
+    }
 }
 
 impl PadEstimator {
@@ -232,6 +264,7 @@ impl PadEstimator {
             dead: vec![false; n],
             weights: vec![0.0; n],
             lit_neighbours: vec![0; n],
+            last: None,
         }
     }
 
@@ -246,6 +279,7 @@ impl PadEstimator {
     /// rolling over the fingertip while the fingers close.
     pub fn tare(&mut self) {
         self.c_rest = None;
+        self.last = None;
     }
 
     /// The rest centre of pressure (pad frame), calibrated at the first contact sample.
@@ -354,18 +388,11 @@ impl PadEstimator {
         let Some((f_n, cop_pad)) = cop else {
             self.in_contact = false;
             self.c_rest = None;
-            return ContactEstimate {
-                cop: pad_pose * Point3::origin(),
-                normal: pad_pose * Vector3::z(),
-                ..Default::default()
-            };
+            let frame = PadFrameEstimate::Unloaded;
+            self.last = Some(frame);
+            return frame.place(pad_pose);
         };
-        let was = self.in_contact;
-        self.in_contact = if was {
-            f_n > self.cfg.contact_off
-        } else {
-            f_n >= self.cfg.contact_on
-        };
+        self.in_contact = self.contact_flag(f_n);
         let normal_pad = pad_normal(&self.shape, &cop_pad);
         let proj = Matrix3::identity() - normal_pad * normal_pad.transpose();
         let f_t_pad = if !self.in_contact {
@@ -386,13 +413,13 @@ impl PadEstimator {
         } else {
             (0.0, -1.0)
         };
-        ContactEstimate {
+        let frame = PadFrameEstimate::Loaded(ContactEstimate {
             in_contact: self.in_contact,
             f_n,
-            cop: pad_pose * cop_pad,
+            cop: cop_pad,
             cop_pad,
-            normal: pad_pose * normal_pad,
-            f_t: pad_pose * f_t_pad,
+            normal: normal_pad,
+            f_t: f_t_pad,
             gamma,
             h,
             lit,
@@ -407,7 +434,59 @@ impl PadEstimator {
             } else {
                 0.0
             },
+        });
+        self.last = Some(frame);
+        frame.place(pad_pose)
+    }
+
+    /// The contact flag after a load of `f_n`, N, from the flag now (hysteresis).
+    fn contact_flag(&self, f_n: f64) -> bool {
+        if self.in_contact {
+            f_n > self.cfg.contact_off
+        } else {
+            f_n >= self.cfg.contact_on
         }
+    }
+
+    /// [`Self::update`] with the same reading as the previous update (a sensor slower than
+    /// the physics holds its reading between samples), bit for bit the same result at less
+    /// cost: the pad-frame features are reused and only placed with the new pose, while
+    /// the dead-taxel counts still advance. Falls back to a full update when the counts
+    /// make a taxel dead at this update, when the contact flag would switch, and when there
+    /// is no previous result (the first update, after a tare).
+    pub fn update_repeat(
+        &mut self,
+        reading: &Reading,
+        pad_pose: &Isometry3<f64>,
+    ) -> ContactEstimate {
+        let Some(frame) = self.last else {
+            return self.update(reading, pad_pose);
+        };
+        if let PadFrameEstimate::Loaded(e) = &frame
+            && self.contact_flag(e.f_n) != self.in_contact
+        {
+            return self.update(reading, pad_pose);
+        }
+        if self.cfg.dead_after > 0 {
+            // The lit-neighbour counts of the last update hold for the same reading.
+            let p = reading.pressure();
+            let n = self.layout.len().min(p.len());
+            let after = self.cfg.dead_after;
+            let counts = |run: u32, nb: u8, v: f64| v == 0.0 && nb >= 3 && run + 1 >= after;
+            let newly_dead = (0..n)
+                .any(|k| !self.dead[k] && counts(self.zero_run[k], self.lit_neighbours[k], p[k]));
+            if newly_dead {
+                return self.update(reading, pad_pose);
+            }
+            for ((run, nb), v) in self.zero_run[..n]
+                .iter_mut()
+                .zip(&self.lit_neighbours[..n])
+                .zip(&p[..n])
+            {
+                *run = if *v == 0.0 && *nb >= 3 { *run + 1 } else { 0 };
+            }
+        }
+        frame.place(pad_pose)
     }
 }
 
@@ -498,6 +577,28 @@ impl Perception {
         &self.out
     }
 
+    /// [`Self::update`] where pad `i`'s reading is the one of the previous update unless
+    /// `written[i]` ([`crate::tactile::TactileSystem::written`]): those pads reuse their
+    /// pad-frame features ([`PadEstimator::update_repeat`]). The same estimates, bit for
+    /// bit.
+    pub fn update_kept(
+        &mut self,
+        q: &[f64],
+        readings: &[Reading],
+        written: &[bool],
+    ) -> &[ContactEstimate] {
+        self.kin.forward(q, &mut self.poses);
+        for (i, ((body, local), est)) in self.pads.iter().zip(&mut self.estimators).enumerate() {
+            let pose = self.poses.bodies[*body] * local;
+            self.out[i] = if written[i] {
+                est.update(&readings[i], &pose)
+            } else {
+                est.update_repeat(&readings[i], &pose)
+            };
+        }
+        &self.out
+    }
+
     /// Tares every pad (see [`PadEstimator::tare`]).
     pub fn tare(&mut self) {
         self.estimators.iter_mut().for_each(PadEstimator::tare);
@@ -547,6 +648,121 @@ mod hysteresis_tests {
         let seq = [0.03, 0.06, 0.03, 0.021, 0.019, 0.03, 0.05];
         let flags: Vec<bool> = seq.iter().map(|f| at(*f)).collect();
         assert_eq!(flags, [false, true, true, true, false, false, true]);
+    }
+}
+
+#[cfg(test)]
+mod repeat_tests {
+    use super::*;
+    use crate::model::TaxelGrid;
+    use nalgebra::{Translation3, UnitQuaternion};
+
+    /// The estimate's fields as bits, so that the comparison is exact (NaN included).
+    fn bits(e: &ContactEstimate) -> Vec<u64> {
+        let mut v = vec![e.in_contact as u64, e.lit as u64, e.slip as u64];
+        v.extend(
+            [
+                e.f_n,
+                e.gamma,
+                e.h,
+                e.ratio_upper,
+                e.mu_seen.unwrap_or(-7.0),
+            ]
+            .iter()
+            .chain(e.cop.coords.iter())
+            .chain(e.cop_pad.coords.iter())
+            .chain(e.normal.iter())
+            .chain(e.f_t.iter())
+            .map(|x| x.to_bits()),
+        );
+        v.push(e.mu_seen.is_some() as u64);
+        v
+    }
+
+    /// A 4 × 4 pad's reading number `r`: a moving blob whose force grows and falls, with
+    /// an unloaded reading now and then, and taxel 5 reading exactly 0 amid lit neighbours
+    /// from reading 6 on (a dead taxel, found after `dead_after` updates).
+    fn reading(r: usize, three_axis: bool) -> Reading {
+        let n = 16;
+        if r % 9 == 4 {
+            return Reading::from_recorded(vec![0.0; n], vec![Vector3::zeros(); n]);
+        }
+        let load = 0.5 + 0.5 * (r as f64 * 0.7).sin();
+        let (ci, cj) = (1.0 + (r % 3) as f64 * 0.5, 1.5 + (r as f64 * 0.3).cos());
+        let mut p = vec![0.0; n];
+        let mut t = vec![Vector3::zeros(); n];
+        for k in 0..n {
+            let (i, j) = ((k / 4) as f64, (k % 4) as f64);
+            let d2 = (i - ci).powi(2) + (j - cj).powi(2);
+            p[k] = load * 4e4 * (-d2 / 3.0).exp();
+            if three_axis {
+                t[k] = Vector3::new(0.3 * p[k], -0.1 * p[k] * load, 0.0);
+            }
+        }
+        if r >= 6 {
+            p[5] = 0.0;
+            t[5] = Vector3::zeros();
+        }
+        Reading::from_recorded(p, if three_axis { t } else { vec![] })
+    }
+
+    #[test]
+    fn a_repeated_reading_gives_the_estimate_of_a_full_update_bit_for_bit() {
+        // The third case is a config that validation refuses (contact_on below
+        // contact_off): with a load between the two the flag flips at every update, so a
+        // repeat must fall back to a full update.
+        for (three_axis, on, off) in [(false, 0.3, 0.1), (true, 0.3, 0.1), (true, 0.1, 0.3)] {
+            let grid = TaxelGrid {
+                rows: 4,
+                cols: 4,
+                three_axis,
+                ..Default::default()
+            };
+            let shape = PadShape::SphereCap {
+                radius: 0.012,
+                half_angle: 0.6,
+            };
+            let pad = PadGeometry::standalone("p", shape, grid);
+            // Hysteresis wide enough that the blob's force crosses it both ways, and a
+            // dead taxel found in the middle of a reading's hold (holds of 7 updates).
+            let cfg = EstimatorConfig {
+                contact_on: on,
+                contact_off: off,
+                dead_after: 10,
+                ..Default::default()
+            };
+            let (mut full, mut kept) =
+                (PadEstimator::new(&pad, &cfg), PadEstimator::new(&pad, &cfg));
+            let (mut repeats, mut switches, mut was) = (0, 0, false);
+            for step in 0..7 * 40 {
+                let (r, written) = (step / 7, step % 7 == 0);
+                if step == 7 * 20 + 3 {
+                    full.tare();
+                    kept.tare();
+                }
+                let reading = reading(r, three_axis);
+                let pose = Isometry3::from_parts(
+                    Translation3::new(0.01 * step as f64, -0.002, 0.05),
+                    UnitQuaternion::from_euler_angles(0.01 * step as f64, 0.3, -0.2),
+                );
+                let a = full.update(&reading, &pose);
+                let b = if written {
+                    kept.update(&reading, &pose)
+                } else {
+                    repeats += 1;
+                    kept.update_repeat(&reading, &pose)
+                };
+                assert_eq!(bits(&a), bits(&b), "three_axis {three_axis}, step {step}");
+                assert_eq!(full.dead_taxels(), kept.dead_taxels(), "step {step}");
+                switches += (a.in_contact != was) as usize;
+                was = a.in_contact;
+            }
+            // What the sequence exercised: repeats, the flag switching both ways, the
+            // dead taxel found.
+            assert!(repeats > 200);
+            assert!(switches >= 4, "{switches} switches");
+            assert_eq!(kept.dead_taxels(), vec![5]);
+        }
     }
 }
 

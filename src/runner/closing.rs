@@ -145,7 +145,7 @@ pub(super) fn close(
         tactile.step(world, truth);
         world.read_joint_positions(q);
         max_limit_violation = max_limit_violation.max(world.limit_violation(q));
-        perception.update(q, tactile.readings());
+        perception.update_kept(q, tactile.readings(), tactile.written());
         if frames.is_some() && (i + 1) % every == 0 {
             // Step i ends at (i + 1 - total) dt: the last closing step ends at 0.
             let k = i as i64 - total_closing as i64;

@@ -433,7 +433,9 @@ impl<'a> Trial<'a> {
         self.tactile.step(world, &self.truth);
         world.read_joint_positions(&mut self.q);
         self.max_limit_violation = self.max_limit_violation.max(world.limit_violation(&self.q));
-        let est = self.perception.update(&self.q, self.tactile.readings());
+        let est =
+            self.perception
+                .update_kept(&self.q, self.tactile.readings(), self.tactile.written());
         for (a, e) in self.acc.iter_mut().zip(est) {
             a.add(e);
         }

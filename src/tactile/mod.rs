@@ -30,6 +30,7 @@ pub struct TactileSystem {
     sensors: Vec<PadSensor>,
     truth: Vec<PadMap>,
     readings: Vec<Reading>,
+    written: Vec<bool>,
 }
 
 impl TactileSystem {
@@ -73,16 +74,18 @@ impl TactileSystem {
             ));
         }
         let truth = synth.empty_maps();
-        let readings = synth
+        let readings: Vec<Reading> = synth
             .pads
             .iter()
             .map(|p| Reading::zeros(p.layout.len(), p.grid.three_axis))
             .collect();
+        let written = vec![true; readings.len()];
         Ok(TactileSystem {
             synth,
             sensors,
             truth,
             readings,
+            written,
         })
     }
 
@@ -101,9 +104,18 @@ impl TactileSystem {
         let mut sampled = false;
         for (i, s) in self.sensors.iter_mut().enumerate() {
             // The readings are ours alone, so each still holds the previous step's.
-            sampled |= s.step_kept(&maps[i], dt, &mut self.readings[i]);
+            let k = s.step_kept(&maps[i], dt, &mut self.readings[i]);
+            sampled |= k.sampled;
+            self.written[i] = k.written;
         }
         sampled
+    }
+
+    /// Per pad, whether the last step wrote its reading; `false`: the reading is the one
+    /// of the step before, bit for bit (between two samples of a sensor slower than the
+    /// physics). All `true` before the first step.
+    pub fn written(&self) -> &[bool] {
+        &self.written
     }
 
     /// The sensors' current readings (what estimators and controllers may use).

@@ -167,6 +167,16 @@ pub struct PadSensor {
     reemit: bool,
 }
 
+/// What one [`PadSensor::step_kept`] did.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct KeptStep {
+    /// A new sample was taken.
+    pub sampled: bool,
+    /// The reading was written (a new sample, or the same one re-emitted after a latency
+    /// change); when false it is the previous step's, bit for bit.
+    pub written: bool,
+}
+
 impl PadSensor {
     /// A sensor for a `rows × cols` pad (with 3 shear channels when `three_axis`), its
     /// stream seeded by `seed` (use [`pad_seed`]).
@@ -267,14 +277,16 @@ impl PadSensor {
     }
 
     /// [`Self::step`] for a caller that keeps `out` from the previous step: the reading
-    /// changes only when a sample is taken, so only then is it written.
-    pub(crate) fn step_kept(&mut self, truth: &PadMap, dt: f64, out: &mut Reading) -> bool {
+    /// changes only when a sample is taken (or the latency changed), so only then is it
+    /// written. Returns whether a sample was taken and whether `out` was written.
+    pub(crate) fn step_kept(&mut self, truth: &PadMap, dt: f64, out: &mut Reading) -> KeptStep {
         let sampled = self.advance(truth, dt);
-        if sampled || self.reemit {
+        let written = sampled || self.reemit;
+        if written {
             self.emit(out);
             self.reemit = false;
         }
-        sampled
+        KeptStep { sampled, written }
     }
 
     /// The lag filter at the physics rate, and a new sample in the latency ring when one
@@ -456,13 +468,21 @@ mod tests {
                 every.set_latency(5);
                 kept.set_latency(5);
             }
-            let before = b.pressure().to_vec();
-            assert_eq!(
-                every.step(&truth, 0.001, &mut a),
-                kept.step_kept(&truth, 0.001, &mut b)
-            );
-            if b.pressure() != before.as_slice() {
+            let before = b.clone();
+            let k = kept.step_kept(&truth, 0.001, &mut b);
+            assert_eq!(every.step(&truth, 0.001, &mut a), k.sampled);
+            if b.pressure() != before.pressure() {
                 changed += 1;
+                assert!(
+                    k.written,
+                    "step {i}: the reading changed but is reported kept"
+                );
+            }
+            if !k.written {
+                assert_eq!(
+                    b, before,
+                    "step {i}: a kept reading must be the previous one"
+                );
             }
             let bits = |r: &Reading| {
                 let mut v: Vec<u64> = r.pressure().iter().map(|x| x.to_bits()).collect();
