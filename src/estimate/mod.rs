@@ -214,6 +214,9 @@ pub struct PadEstimator {
     dead: Vec<bool>,
     weights: Vec<f64>,
     lit_neighbours: Vec<u8>,
+    /// The taxels whose zero count the last full update advanced (read exactly 0 amid at
+    /// least 3 lit neighbours), in order.
+    counting: Vec<usize>,
     /// The pad-frame result of the last update, which a repeat of its reading reuses
     /// ([`Self::update_repeat`]); `None` before the first and after a tare.
     last: Option<PadFrameEstimate>,
@@ -264,6 +267,7 @@ impl PadEstimator {
             dead: vec![false; n],
             weights: vec![0.0; n],
             lit_neighbours: vec![0; n],
+            counting: Vec::with_capacity(n),
             last: None,
         }
     }
@@ -328,13 +332,20 @@ impl PadEstimator {
             // reading resets its count (the counts of dead taxels no longer matter).
             let mut any_dead = false;
             let after = self.cfg.dead_after;
-            for (((run, dead), nb), v) in self.zero_run[..n]
+            self.counting.clear();
+            for (k, (((run, dead), nb), v)) in self.zero_run[..n]
                 .iter_mut()
                 .zip(&mut self.dead[..n])
                 .zip(&self.lit_neighbours[..n])
                 .zip(&p[..n])
+                .enumerate()
             {
-                *run = if *v == 0.0 && *nb >= 3 { *run + 1 } else { 0 };
+                *run = if *v == 0.0 && *nb >= 3 {
+                    self.counting.push(k);
+                    *run + 1
+                } else {
+                    0
+                };
                 *dead |= *run >= after;
                 any_dead |= *dead;
             }
@@ -468,22 +479,18 @@ impl PadEstimator {
             return self.update(reading, pad_pose);
         }
         if self.cfg.dead_after > 0 {
-            // The lit-neighbour counts of the last update hold for the same reading.
-            let p = reading.pressure();
-            let n = self.layout.len().min(p.len());
+            // The same reading counts the same taxels up (those the last update listed);
+            // every other count is already 0.
             let after = self.cfg.dead_after;
-            let counts = |run: u32, nb: u8, v: f64| v == 0.0 && nb >= 3 && run + 1 >= after;
-            let newly_dead = (0..n)
-                .any(|k| !self.dead[k] && counts(self.zero_run[k], self.lit_neighbours[k], p[k]));
+            let newly_dead = self
+                .counting
+                .iter()
+                .any(|&k| !self.dead[k] && self.zero_run[k] + 1 >= after);
             if newly_dead {
                 return self.update(reading, pad_pose);
             }
-            for ((run, nb), v) in self.zero_run[..n]
-                .iter_mut()
-                .zip(&self.lit_neighbours[..n])
-                .zip(&p[..n])
-            {
-                *run = if *v == 0.0 && *nb >= 3 { *run + 1 } else { 0 };
+            for &k in &self.counting {
+                self.zero_run[k] += 1;
             }
         }
         frame.place(pad_pose)

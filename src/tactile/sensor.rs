@@ -302,14 +302,16 @@ impl PadSensor {
         };
         lerp_into(&mut self.lagged[..n], &truth.pressure[..n], alpha);
         if self.channels == 4 {
-            for (k, t) in truth.shear.iter().enumerate().take(n) {
-                for c in 0..3 {
-                    let y = &mut self.lagged[(c + 1) * n + k];
-                    *y = if alpha == 1.0 {
-                        t[c]
-                    } else {
-                        *y + alpha * (t[c] - *y)
-                    };
+            // One contiguous pass per shear channel (the state is channel-major).
+            for c in 0..3 {
+                let y = &mut self.lagged[(c + 1) * n..(c + 2) * n];
+                let t = truth.shear.iter().take(n);
+                if alpha == 1.0 {
+                    y.iter_mut().zip(t).for_each(|(y, t)| *y = t[c]);
+                } else {
+                    y.iter_mut()
+                        .zip(t)
+                        .for_each(|(y, t)| *y += alpha * (t[c] - *y));
                 }
             }
         }
