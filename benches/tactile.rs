@@ -1,6 +1,7 @@
 //! Tactile synthesis + sensor model + estimation per tick, 4 pads × 64 / 256 / 1024 taxels,
 //! on the four-finger hand holding the cube (issue 3 figures), with the physics step of the
-//! same world measured in the same run for the ratio.
+//! same world measured in the same run for the ratio; estimation of a held reading against
+//! a full one (issue 16).
 //!
 //! `cargo bench --bench tactile`
 
@@ -67,6 +68,12 @@ fn tactile_tick(c: &mut Criterion) {
             });
             g.bench_function("4x64/estimation_only", |b| {
                 b.iter(|| black_box(perception.update(&q, tactile.readings())[0].f_n))
+            });
+            // The same readings again, as between two samples of a sensor slower than the
+            // physics: the features are reused and only placed with the pad poses.
+            let held = vec![false; tactile.readings().len()];
+            g.bench_function("4x64/estimation_held_reading", |b| {
+                b.iter(|| black_box(perception.update_kept(&q, tactile.readings(), &held)[0].f_n))
             });
             let mut ideal = TactileSystem::new(&hand, &SensorModel::default(), 7).unwrap();
             g.bench_function("4x64/ideal_sensor/synthesis+sensor+estimation", |b| {
