@@ -576,12 +576,7 @@ impl Perception {
 
     /// Updates every pad from the measured joint angles `q` and the readings.
     pub fn update(&mut self, q: &[f64], readings: &[Reading]) -> &[ContactEstimate] {
-        self.kin.forward(q, &mut self.poses);
-        for (i, ((body, local), est)) in self.pads.iter().zip(&mut self.estimators).enumerate() {
-            let pose = self.poses.bodies[*body] * local;
-            self.out[i] = est.update(&readings[i], &pose);
-        }
-        &self.out
+        self.update_pads(q, readings, |_| true)
     }
 
     /// [`Self::update`] where pad `i`'s reading is the one of the previous update unless
@@ -594,10 +589,21 @@ impl Perception {
         readings: &[Reading],
         written: &[bool],
     ) -> &[ContactEstimate] {
+        self.update_pads(q, readings, |i| written[i])
+    }
+
+    /// Places the pads from `q` and updates pad `i` in full when `fresh(i)`, else as a
+    /// repeat of its previous reading.
+    fn update_pads(
+        &mut self,
+        q: &[f64],
+        readings: &[Reading],
+        fresh: impl Fn(usize) -> bool,
+    ) -> &[ContactEstimate] {
         self.kin.forward(q, &mut self.poses);
         for (i, ((body, local), est)) in self.pads.iter().zip(&mut self.estimators).enumerate() {
             let pose = self.poses.bodies[*body] * local;
-            self.out[i] = if written[i] {
+            self.out[i] = if fresh(i) {
                 est.update(&readings[i], &pose)
             } else {
                 est.update_repeat(&readings[i], &pose)
