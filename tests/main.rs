@@ -17,6 +17,7 @@ mod mjcf;
 mod montecarlo;
 mod no_alloc;
 mod plan;
+mod rapier_patch;
 mod recorded_outputs;
 mod refine;
 mod replay;

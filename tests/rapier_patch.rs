@@ -1,0 +1,155 @@
+//! Regression tests for the patches in `vendor/rapier3d` (see its `PATCHED.md`), against
+//! independent expectations: the joint-space mass matrix assembled here from the bodies'
+//! Jacobians and mass properties, and a world whose forward kinematics is run by hand.
+
+use nalgebra::{DMatrix, DVector, Matrix3, Matrix6};
+use rapier3d::parry::utils::SdpMatrix3;
+use rapier3d::prelude::*;
+
+/// A fixed base and a chain of `n` revolute links about alternating axes, each offset
+/// 4 cm from its parent, with the joints displaced from zero so that the Jacobians are
+/// dense. No gravity and no motion unless a test adds them.
+fn chain(
+    n: usize,
+) -> (
+    PhysicsWorld,
+    Vec<MultibodyJointHandle>,
+    Vec<RigidBodyHandle>,
+) {
+    let mut pw = PhysicsWorld::new();
+    pw.gravity = Vector::ZERO;
+    let base = pw.insert_body(RigidBodyBuilder::fixed().build());
+    let mut parent = base;
+    let mut joints = Vec::new();
+    let mut links = Vec::new();
+    for k in 0..n {
+        let body = pw.insert_body(
+            RigidBodyBuilder::dynamic()
+                .translation(Vector::new(0.04 * (k + 1) as f32, 0.0, 0.0))
+                .build(),
+        );
+        let collider = ColliderBuilder::cuboid(0.015, 0.006 + 0.002 * k as f32, 0.004)
+            .density(1000.0 + 300.0 * k as f32)
+            .build();
+        pw.insert_collider(collider, Some(body));
+        let axis = [Vector::Z, Vector::Y, Vector::X][k % 3];
+        let joint = RevoluteJointBuilder::new(axis)
+            .local_anchor1(Vector::new(0.04, 0.0, 0.0))
+            .contacts_enabled(false)
+            .build();
+        let h = pw
+            .multibody_joints
+            .insert(parent, body, joint, true)
+            .expect("a tree");
+        let (mb, link) = pw.multibody_joints.get_mut(h).expect("joint");
+        mb.link_mut(link)
+            .expect("link")
+            .joint
+            .apply_displacement(&[0.3 + 0.2 * k as f32]);
+        joints.push(h);
+        links.push(body);
+        parent = body;
+    }
+    let (mb, _) = pw.multibody_joints.get_mut(joints[0]).expect("joint");
+    mb.forward_kinematics(&pw.bodies, true);
+    mb.update_rigid_bodies(&mut pw.bodies, true);
+    (pw, joints, links)
+}
+
+fn na3(i: &SdpMatrix3<f32>) -> Matrix3<f64> {
+    let (a, b, c, d, e, f) = (i.m11, i.m12, i.m13, i.m22, i.m23, i.m33);
+    Matrix3::new(a, b, c, b, d, e, c, e, f).map(|x| x as f64)
+}
+
+#[test]
+fn the_patched_mass_matrix_equals_jt_m_j_assembled_from_the_bodies() {
+    let (mut pw, joints, links) = chain(4);
+    let dt: f32 = 0.001;
+    pw.integration_parameters.dt = dt;
+    pw.integration_parameters.num_solver_iterations = 1;
+    let damping: [f32; 4] = [0.02, 0.05, 0.01, 0.03];
+    let (mb, _) = pw.multibody_joints.get_mut(joints[0]).expect("joint");
+    mb.damping_mut().copy_from_slice(&damping);
+    pw.step();
+    let (mb, _) = pw.multibody_joints.get(joints[0]).expect("joint");
+    let n = mb.ndofs();
+    assert_eq!(n, 4);
+    // M = Σ Jᵢᵀ diag(mᵢ, Iᵢ) Jᵢ over the links (the base has no dofs), plus the implicit
+    // joint damping's dt · d on the diagonal.
+    let mut m = DMatrix::<f64>::from_diagonal(&DVector::from_iterator(
+        n,
+        damping.iter().map(|d| (d * dt) as f64),
+    ));
+    for i in 0..mb.num_links() {
+        let link = mb.link(i).expect("link");
+        let rb = &pw.bodies[link.rigid_body_handle()];
+        let props = rb.mass_properties();
+        let mass = props.effective_mass();
+        let inertia = na3(&props.effective_angular_inertia());
+        let mut body = Matrix6::<f64>::zeros();
+        for r in 0..3 {
+            body[(r, r)] = [mass.x, mass.y, mass.z][r] as f64;
+        }
+        body.fixed_view_mut::<3, 3>(3, 3).copy_from(&inertia);
+        let j = mb.body_jacobian(i).map(|x| x as f64);
+        m += j.transpose() * body * &j;
+    }
+    assert!(links.iter().all(|h| pw.bodies[*h].mass() > 0.0));
+    // Rapier's factored matrix applied to M eₖ must give back eₖ.
+    let lu = mb.inv_augmented_mass();
+    for k in 0..n {
+        let mut x = DVector::<f32>::from_iterator(n, m.column(k).iter().map(|v| *v as f32));
+        lu.solve_mut(&mut x);
+        for r in 0..n {
+            let want = if r == k { 1.0 } else { 0.0 };
+            assert!(
+                (x[r] - want).abs() < 2e-3,
+                "column {k}, row {r}: M⁻¹ (M eₖ) = {} instead of {want}",
+                x[r]
+            );
+        }
+    }
+}
+
+/// Skipping the step's first forward kinematics when nothing changed must not skip it when
+/// something did: a joint displaced between two steps gives the same state as one whose
+/// forward kinematics was run by hand after the displacement, bit for bit.
+#[test]
+fn a_joint_moved_between_steps_is_seen_by_the_next_step_as_if_kinematics_ran() {
+    let run = |displace: bool, by_hand: bool| {
+        let (mut pw, joints, links) = chain(3);
+        pw.gravity = Vector::new(0.0, 0.0, -9.81);
+        for _ in 0..20 {
+            pw.step();
+        }
+        if displace {
+            let (mb, link) = pw.multibody_joints.get_mut(joints[1]).expect("joint");
+            mb.link_mut(link)
+                .expect("link")
+                .joint
+                .apply_displacement(&[0.25]);
+            if by_hand {
+                mb.forward_kinematics(&pw.bodies, true);
+                mb.update_rigid_bodies(&mut pw.bodies, true);
+            }
+        }
+        for _ in 0..20 {
+            pw.step();
+        }
+        links
+            .iter()
+            .flat_map(|h| {
+                let p = pw.bodies[*h].position();
+                let (t, r) = (p.translation.to_array(), p.rotation.to_array());
+                t.into_iter().chain(r).map(f32::to_bits).collect::<Vec<_>>()
+            })
+            .collect::<Vec<u32>>()
+    };
+    let moved = run(true, false);
+    assert_eq!(
+        moved,
+        run(true, true),
+        "the step missed the displaced joint"
+    );
+    assert_ne!(moved, run(false, false), "the displacement changed nothing");
+}
