@@ -29,6 +29,10 @@ pub struct ClosedGrasp {
     truth: GroundTruth,
     q: Vec<f64>,
     closed: super::closing::Closed,
+    /// The plan from the model ([`GraspSetup::model_plan`]) when the setup asks for one:
+    /// it depends on the setup alone, so it is computed once per closed grasp, not once
+    /// per controller run from it.
+    model_plan: Option<GraspPlan>,
 }
 
 /// A trial in its main phase, advanced one physics step at a time.
@@ -139,7 +143,7 @@ impl<'a> Trial<'a> {
         stop: &AtomicBool,
     ) -> Result<Trial<'a>, SimError> {
         let closed = Self::close(hand, setup, cfg, stop)?;
-        Self::from_closed(hand, setup, cfg, controller, closed)
+        Self::from_closed(hand, cfg, controller, closed)
     }
 
     /// The closing phase alone (it does not involve the controller): the state a main
@@ -181,6 +185,11 @@ impl<'a> Trial<'a> {
             stop,
             cfg.record.frames,
         )?;
+        let model_plan = if setup.plan_from_model {
+            setup.model_plan(hand)?
+        } else {
+            None
+        };
         Ok(ClosedGrasp {
             world,
             obj,
@@ -189,13 +198,14 @@ impl<'a> Trial<'a> {
             truth,
             q,
             closed,
+            model_plan,
         })
     }
 
-    /// Starts the main phase from a closed grasp (see [`Trial::close`]).
+    /// Starts the main phase from a closed grasp (see [`Trial::close`]; the grasp carries
+    /// what it needs of the setup it was closed with, the plan included).
     pub fn from_closed(
         hand: &'a HandModel,
-        setup: &GraspSetup,
         cfg: &'a TrialConfig,
         controller: &'a mut dyn Controller,
         grasp: ClosedGrasp,
@@ -209,17 +219,13 @@ impl<'a> Trial<'a> {
             truth,
             q,
             closed,
+            model_plan,
         } = grasp;
         let n = hand.num_joints();
         let (diverged, max_limit_violation) = (closed.diverged, closed.max_limit_violation);
         let dt = world.dt();
         let steps = |t: f64| (t / dt).round() as u64;
         cfg.outcome.validate()?;
-        let model_plan = if setup.plan_from_model {
-            setup.model_plan(hand)?
-        } else {
-            None
-        };
         let plan = model_plan.unwrap_or_else(|| GraspPlan::from_estimates(perception.estimates()));
         let down = nalgebra::Vector3::from(cfg.world.gravity)
             .try_normalize(1e-12)

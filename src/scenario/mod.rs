@@ -413,10 +413,10 @@ pub fn execute_controllers(
         let mut trial = sc.spec.trial(hand).map_err(setup_err)?;
         trial.record = record;
         let closed = crate::runner::Trial::close(hand, &setup, &trial, &stop).map_err(sim_err)?;
-        Ok((setup, trial, closed))
+        Ok((trial, closed))
     }))
     .unwrap_or_else(|p| Err(panicked(&sc.path, p)));
-    let Ok((setup, trial, closed)) = prepared else {
+    let Ok((trial, closed)) = prepared else {
         // The closing failed: each controller's own run reports it as it always has.
         return controllers
             .iter()
@@ -434,14 +434,9 @@ pub fn execute_controllers(
         .map(|c| {
             std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
                 let mut ctl = c.build(hand, &pitches, &cfg, mu);
-                let mut t = crate::runner::Trial::from_closed(
-                    hand,
-                    &setup,
-                    &trial,
-                    ctl.as_mut(),
-                    closed.clone(),
-                )
-                .map_err(sim_err)?;
+                let mut t =
+                    crate::runner::Trial::from_closed(hand, &trial, ctl.as_mut(), closed.clone())
+                        .map_err(sim_err)?;
                 while t.step().map_err(sim_err)? {}
                 let outcome = t.finish();
                 scored(sc, ctl.as_ref(), outcome)

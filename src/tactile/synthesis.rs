@@ -132,8 +132,8 @@ pub struct Synthesizer {
     dist: Vec<f64>,
     order: Vec<(f64, f64)>,
     traction: Vec<f64>,
-    /// Loaded taxels of the traction solve (s, area): a reusable buffer.
-    active: Vec<(f64, f64)>,
+    /// Loaded taxels of the traction solve (s², area, index): a reusable buffer.
+    active: Vec<(f64, f64, usize)>,
     objects: Vec<usize>,
 }
 
@@ -365,7 +365,7 @@ pub fn partial_slip_traction(
     mu: f64,
     f_t: f64,
     out: &mut Vec<f64>,
-    scratch: &mut Vec<(f64, f64)>,
+    scratch: &mut Vec<(f64, f64, usize)>,
 ) {
     let n = pressure.len();
     out.clear();
@@ -386,23 +386,24 @@ pub fn partial_slip_traction(
     // need G(u) = (μ F_n − f_t) / (μ p₀).
     let target = (cap - f_t) / (mu * p0);
     // Only the loaded taxels enter G (an unloaded one has s² − u ≤ 0 for every u in
-    // [0, 1]), in map order so that the sums are the same; each as (s², a), the two
-    // factors the iterations need.
+    // [0, 1]), in map order so that the sums are the same; each as (s², a, k), the two
+    // factors the iterations need and the taxel's index.
     scratch.clear();
     scratch.extend(
         pressure
             .iter()
             .zip(taxels)
-            .filter(|(p, _)| **p > 0.0)
-            .map(|(p, t)| {
+            .enumerate()
+            .filter(|(_, (p, _))| **p > 0.0)
+            .map(|(k, (p, t))| {
                 let s = p / p0;
-                (s * s, t.area)
+                (s * s, t.area, k)
             }),
     );
     let active = &*scratch;
     let g = |u: f64| -> (f64, f64) {
         let (mut v, mut d) = (0.0, 0.0);
-        for &(s2, area) in active {
+        for &(s2, area, _) in active {
             let x = s2 - u;
             if x > 0.0 {
                 let r = x.sqrt();
@@ -435,11 +436,12 @@ pub fn partial_slip_traction(
             break;
         }
     }
+    // An unloaded taxel carries no traction (`out` holds 0 there), so only the loaded ones
+    // are written, in map order: the same sum as over the whole map.
     let mut sum = 0.0;
-    for (k, (p, t)) in pressure.iter().zip(taxels).enumerate() {
-        let s = p / p0;
-        out[k] = (mu * p - mu * p0 * (s * s - u).max(0.0).sqrt()).max(0.0);
-        sum += out[k] * t.area;
+    for &(s2, area, k) in active {
+        out[k] = (mu * pressure[k] - mu * p0 * (s2 - u).max(0.0).sqrt()).max(0.0);
+        sum += out[k] * area;
     }
     // Exact total (the solve leaves a rounding residual).
     if sum > 0.0 {
