@@ -13,6 +13,7 @@ mod friction_belief;
 mod grasp_search;
 mod hand_init;
 mod kinematics;
+mod lockstep;
 mod mjcf;
 mod montecarlo;
 mod no_alloc;

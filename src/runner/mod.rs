@@ -8,11 +8,14 @@
 mod accum;
 mod closing;
 mod frame;
+mod lockstep;
 mod outcome;
 mod trial;
 
 pub use crate::timeline::Perturbation;
 pub use frame::{Frame, FrameContact, FramePad, FrameRate, Replay};
+pub(crate) use lockstep::panic_message;
+pub use lockstep::{MemberFailure, run_shared};
 pub use outcome::{HoldFigures, QualityFigures, SqueezeFigures, TickRecord, TrialOutcome};
 pub use trial::{ClosedGrasp, TickObserver, TickTruth, Trial};
 

@@ -120,6 +120,90 @@ pub struct TickTruth {
 /// A callback that receives each tick's [`TickTruth`].
 pub type TickObserver<'a> = Box<dyn FnMut(&TickTruth) + Send + 'a>;
 
+/// What a controller is shown at a tick of trial `$t` (a macro so that the borrows stay
+/// field by field, beside the trial's own controller's).
+macro_rules! control_input {
+    ($t:expr, $time:expr) => {
+        ControlInput {
+            time: $time,
+            q: &$t.q,
+            targets: &$t.targets,
+            period: $t.dt * $t.rate as f64,
+            contacts: &$t.mean,
+            plan: &$t.plan,
+            readings: $t.tactile.readings(),
+        }
+    };
+}
+
+/// A controller's own part of one tick's record.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct MemberTick {
+    /// [`TickRecord::cost`].
+    pub cost: f64,
+    /// [`TickRecord::dq_norm`].
+    pub dq_norm: f64,
+    /// [`TickRecord::status`].
+    pub status: ControlStatus,
+    /// [`TickRecord::control_us`].
+    pub control_us: f64,
+}
+
+/// A controller's own records of a trial it shares with others (see
+/// `runner::lockstep`): everything of its trial that is not the shared trajectory.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct ControllerRecords {
+    /// One per tick so far.
+    pub ticks: Vec<MemberTick>,
+    /// Ticks per status.
+    pub statuses: BTreeMap<ControlStatus, u64>,
+    /// Wall time of its control calls, s.
+    pub control_time: f64,
+    /// Its last change of the joint targets, rad (or m).
+    pub dq: Vec<f64>,
+}
+
+impl ControllerRecords {
+    /// Empty records for `n` joints.
+    pub fn new(n: usize) -> Self {
+        ControllerRecords {
+            dq: vec![0.0; n],
+            ..Default::default()
+        }
+    }
+
+    /// Counts one tick's answer (with `self.dq` holding its change of the targets), as
+    /// [`Trial`]'s control and record steps count their own controller's.
+    pub fn count(&mut self, out: ControlOutput, us: f64) {
+        self.control_time += us;
+        *self.statuses.entry(out.status).or_insert(0) += 1;
+        self.ticks.push(MemberTick {
+            cost: out.cost,
+            dq_norm: dq_norm(&self.dq),
+            status: out.status,
+            control_us: us * 1e6,
+        });
+    }
+}
+
+/// Asks `ctrl` for its change of the joint targets into `dq` (zeroed when not finite: the
+/// controller promises finite values, the hand does not trust it). Returns the answer and
+/// the call's wall time, s.
+fn ask(ctrl: &mut dyn Controller, input: &ControlInput, dq: &mut [f64]) -> (ControlOutput, f64) {
+    let tc = Instant::now();
+    let out = ctrl.control(input, dq);
+    let us = tc.elapsed().as_secs_f64();
+    if !dq.iter().all(|v| v.is_finite()) {
+        dq.fill(0.0);
+    }
+    (out, us)
+}
+
+/// The Euclidean norm of a change of the joint targets.
+fn dq_norm(dq: &[f64]) -> f64 {
+    dq.iter().map(|v| v * v).sum::<f64>().sqrt()
+}
+
 impl<'a> Trial<'a> {
     /// Builds the world and runs the closing phase up to the plan (t = 0 of the main
     /// phase).
@@ -337,8 +421,19 @@ impl<'a> Trial<'a> {
     /// One physics step of the main phase (and a control tick when it is due). Returns
     /// whether there are more steps to run.
     pub fn step(&mut self) -> Result<bool, SimError> {
+        if let Some((time, slip)) = self.advance()? {
+            let (out, control_us) = self.control(time)?;
+            self.record(time, slip, out, control_us);
+        }
+        Ok(!self.is_over())
+    }
+
+    /// The step up to its control tick: the timeline, the physics, sensing, the frame and
+    /// the stop test, and at a tick the observer. Returns the tick's time, s, and the
+    /// object's displacement, m, when a control tick is due.
+    pub(crate) fn advance(&mut self) -> Result<Option<(f64, f64)>, SimError> {
         if self.is_over() {
-            return Ok(false);
+            return Ok(None);
         }
         self.started.get_or_insert_with(Instant::now);
         let (dt, i) = (self.dt, self.i);
@@ -353,7 +448,7 @@ impl<'a> Trial<'a> {
             &mut self.tactile,
         )?;
         let Some(stepped_at) = self.physics() else {
-            return Ok(false);
+            return Ok(None);
         };
         let slip = self.sense(stepped_at);
         let tick = (i + 1) % self.rate == 0;
@@ -371,9 +466,12 @@ impl<'a> Trial<'a> {
         }
         if slip > self.cfg.outcome.stop_distance {
             self.gone = true;
-            return Ok(false);
+            return Ok(None);
         }
-        if tick {
+        if !tick {
+            return Ok(None);
+        }
+        {
             if let Some(f) = self.observer.as_mut() {
                 let (mut margin, mut touching) = (f64::INFINITY, 0);
                 for (p, pc) in self.truth.pads.iter().enumerate() {
@@ -391,10 +489,8 @@ impl<'a> Trial<'a> {
                     pads_in_contact: touching,
                 });
             }
-            let (out, control_us) = self.control(t + dt)?;
-            self.record(t + dt, slip, out, control_us);
         }
-        Ok(!self.is_over())
+        Ok(Some((t + dt, slip)))
     }
 
     /// Physics: one step of the world, with the drop and joint-limit figures. Returns when
@@ -458,36 +554,158 @@ impl<'a> Trial<'a> {
     /// controller's change of the joint targets, applied. Returns what it did and its wall
     /// time, s.
     fn control(&mut self, time: f64) -> Result<(ControlOutput, f64), SimError> {
+        self.prepare_control();
+        let (out, us) = self.consult_own(time);
+        self.apply_control(out, us)?;
+        Ok((out, us))
+    }
+
+    /// The part of a control tick that does not involve the controller: the period's mean
+    /// estimates, the friction belief and the slip flag.
+    pub(crate) fn prepare_control(&mut self) {
         let mu = self.belief.mu;
         for (m, a) in self.mean.iter_mut().zip(self.acc.iter_mut()) {
             *m = a.take(mu);
         }
         self.belief.observe(&mut self.mean);
         self.detector.update(&mut self.mean);
-        let input = ControlInput {
-            time,
-            q: &self.q,
-            targets: &self.targets,
-            period: self.dt * self.rate as f64,
-            contacts: &self.mean,
-            plan: &self.plan,
-            readings: self.tactile.readings(),
-        };
-        let tc = Instant::now();
-        let out = self.controller.control(&input, &mut self.dq);
-        let us = tc.elapsed().as_secs_f64();
+    }
+
+    /// The trial's own controller's answer to this tick (after [`Self::prepare_control`]),
+    /// written into its change of the targets, with its wall time, s.
+    pub(crate) fn consult_own(&mut self, time: f64) -> (ControlOutput, f64) {
+        let input = control_input!(self, time);
+        ask(&mut *self.controller, &input, &mut self.dq)
+    }
+
+    /// Another controller's answer to this tick (after [`Self::prepare_control`]), written
+    /// into `dq`, with its wall time, s: what [`Self::consult_own`] would have given, had
+    /// `ctrl` been the trial's controller.
+    pub(crate) fn consult(
+        &self,
+        ctrl: &mut dyn Controller,
+        time: f64,
+        dq: &mut [f64],
+    ) -> (ControlOutput, f64) {
+        ask(ctrl, &control_input!(self, time), dq)
+    }
+
+    /// The joint targets that a change `dq` of them gives (before the world's clamp), into
+    /// `out`; `None` for `dq`: the trial's own controller's last answer.
+    pub(crate) fn targets_after(&self, dq: Option<&[f64]>, out: &mut Vec<f64>) {
+        let dq = dq.unwrap_or(&self.dq);
+        out.clear();
+        out.extend(self.targets.iter().zip(dq).map(|(t, d)| t + d));
+    }
+
+    /// Applies the trial's own controller's answer (in `self.dq`): its status and time
+    /// counted, the joint targets moved.
+    fn apply_control(&mut self, out: ControlOutput, us: f64) -> Result<(), SimError> {
         self.control_time += us;
         *self.statuses.entry(out.status).or_insert(0) += 1;
-        // The controller promises finite values; do not trust it with the hand.
-        if !self.dq.iter().all(|v| v.is_finite()) {
-            self.dq.fill(0.0);
-        }
         for j in 0..self.dq.len() {
             self.targets[j] += self.dq[j];
         }
         self.world.set_joint_targets(&self.targets)?;
         self.targets.copy_from_slice(self.world.joint_targets());
-        Ok((out, us))
+        Ok(())
+    }
+
+    /// The rest of a tick after [`Self::consult_own`]: the answer applied and recorded.
+    pub(crate) fn finish_own_tick(
+        &mut self,
+        time: f64,
+        slip: f64,
+        out: ControlOutput,
+        us: f64,
+    ) -> Result<(), SimError> {
+        self.apply_control(out, us)?;
+        self.record(time, slip, out, us);
+        Ok(())
+    }
+
+    /// The control rate: physics steps per control tick.
+    pub(crate) fn rate(&self) -> u64 {
+        self.rate
+    }
+
+    /// A copy of the trial, state and records, run from now on by `controller` (whose
+    /// records so far [`Self::adopt`] then puts in place of this trial's controller's).
+    /// The copy has no tick observer.
+    pub(crate) fn fork(&self, controller: &'a mut dyn Controller) -> Trial<'a> {
+        Trial {
+            hand: self.hand,
+            cfg: self.cfg,
+            controller,
+            world: self.world.clone(),
+            obj: self.obj,
+            tactile: self.tactile.clone(),
+            perception: self.perception.clone(),
+            truth: self.truth.clone(),
+            q: self.q.clone(),
+            targets: self.targets.clone(),
+            dq: self.dq.clone(),
+            plan: self.plan.clone(),
+            palm0: self.palm0,
+            obj0: self.obj0,
+            dt: self.dt,
+            rate: self.rate,
+            n_main: self.n_main,
+            i: self.i,
+            acc: self.acc.clone(),
+            belief: self.belief.clone(),
+            detector: self.detector.clone(),
+            mean: self.mean.clone(),
+            errors: self.errors.clone(),
+            timeline: self.timeline.clone(),
+            slip: self.slip.clone(),
+            pads0: self.pads0.clone(),
+            finger_displacement: self.finger_displacement,
+            max_unsensed_force: self.max_unsensed_force,
+            ticks: self.ticks.clone(),
+            tick_estimates: self.tick_estimates.clone(),
+            tick_errors: self.tick_errors.clone(),
+            statuses: self.statuses.clone(),
+            max_slip: self.max_slip,
+            final_slip: self.final_slip,
+            gone: self.gone,
+            diverged: self.diverged,
+            taxels: self.taxels.clone(),
+            taxel_shear: self.taxel_shear.clone(),
+            frames: self.frames.clone(),
+            max_taxels: self.max_taxels,
+            perturb_times: self.perturb_times.clone(),
+            settle_windows: self.settle_windows.clone(),
+            physics_time: self.physics_time,
+            control_time: self.control_time,
+            sense_time: self.sense_time,
+            steps: self.steps,
+            started: self.started,
+            down: self.down,
+            z0: self.z0,
+            max_drop: self.max_drop,
+            max_limit_violation: self.max_limit_violation,
+            interrupted: self.interrupted,
+            squeeze: self.squeeze.clone(),
+            observer: None,
+        }
+    }
+
+    /// Puts a controller's own records (one [`MemberTick`] per tick so far, its status
+    /// counts and control time, its last change of the targets) in place of those of the
+    /// controller the trial was run by: with the trajectory the same, they are all that
+    /// differs between the two controllers' trials.
+    pub(crate) fn adopt(&mut self, own: &ControllerRecords) {
+        assert_eq!(own.ticks.len(), self.ticks.len(), "one record per tick");
+        for (t, m) in self.ticks.iter_mut().zip(&own.ticks) {
+            t.cost = m.cost;
+            t.dq_norm = m.dq_norm;
+            t.status = m.status;
+            t.control_us = m.control_us;
+        }
+        self.statuses = own.statuses.clone();
+        self.control_time = own.control_time;
+        self.dq.copy_from_slice(&own.dq);
     }
 
     /// Record: the tick's true margins, estimation errors, fingertip motion and (when
@@ -560,7 +778,7 @@ impl<'a> Trial<'a> {
             object_pose: self.world.object_pose(self.obj),
             min_true_margin,
             cost: out.cost,
-            dq_norm: self.dq.iter().map(|v| v * v).sum::<f64>().sqrt(),
+            dq_norm: dq_norm(&self.dq),
             status: out.status,
             control_us: control_s * 1e6,
             quality_estimated,

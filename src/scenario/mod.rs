@@ -347,14 +347,14 @@ fn scored(
 
 /// A caught panic of a trial of the scenario at `path`, as an error with its message.
 fn panicked(path: &std::path::Path, p: Box<dyn std::any::Any + Send>) -> RunError {
-    let msg = p
-        .downcast_ref::<&str>()
-        .map(|s| s.to_string())
-        .or_else(|| p.downcast_ref::<String>().cloned())
-        .unwrap_or_default();
+    panic_error(path, &crate::runner::panic_message(p.as_ref()))
+}
+
+/// A panic's message as the error of a trial of the scenario at `path`.
+fn panic_error(path: &std::path::Path, message: &str) -> RunError {
     RunError::Panicked {
         path: path.to_path_buf(),
-        message: crate::model::one_line(&msg),
+        message: crate::model::one_line(message),
     }
 }
 
@@ -429,19 +429,32 @@ pub fn execute_controllers(
             })
             .collect();
     };
-    controllers
+    // The controllers' main phases, sharing the trajectory while they agree (see
+    // `runner::run_shared`); a controller that cannot be built reports its panic.
+    let mut built: Vec<Result<Box<dyn crate::refine::Controller>, RunError>> = controllers
         .iter()
         .map(|c| {
             std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                let mut ctl = c.build(hand, &pitches, &cfg, mu);
-                let mut t =
-                    crate::runner::Trial::from_closed(hand, &trial, ctl.as_mut(), closed.clone())
-                        .map_err(sim_err)?;
-                while t.step().map_err(sim_err)? {}
-                let outcome = t.finish();
-                scored(sc, ctl.as_ref(), outcome)
+                c.build(hand, &pitches, &cfg, mu)
             }))
-            .unwrap_or_else(|p| Err(panicked(&sc.path, p)))
+            .map_err(|p| panicked(&sc.path, p))
+        })
+        .collect();
+    let ctls: Vec<&mut dyn crate::refine::Controller> = built
+        .iter_mut()
+        .filter_map(|b| b.as_mut().ok())
+        .map(|c| &mut **c as &mut dyn crate::refine::Controller)
+        .collect();
+    let mut runs = crate::runner::run_shared(hand, &trial, ctls, &closed).into_iter();
+    built
+        .into_iter()
+        .map(|b| {
+            let ctl = b?;
+            match runs.next().expect("one run per built controller") {
+                Ok(outcome) => scored(sc, ctl.as_ref(), outcome),
+                Err(crate::runner::MemberFailure::Sim(e)) => Err(sim_err(e)),
+                Err(crate::runner::MemberFailure::Panicked(m)) => Err(panic_error(&sc.path, &m)),
+            }
         })
         .collect()
 }

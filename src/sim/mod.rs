@@ -31,7 +31,7 @@ pub(crate) use build::shape_collider;
 pub use config::{GroundConfig, HandPlacement, WorldConfig};
 
 /// Why a world could not be built or a command was refused.
-#[derive(Debug, thiserror::Error, PartialEq)]
+#[derive(Clone, Debug, thiserror::Error, PartialEq)]
 pub enum SimError {
     /// A configuration value is out of range.
     #[error("invalid setting {0}")]
