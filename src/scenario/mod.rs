@@ -378,10 +378,11 @@ pub fn execute_catching_with(
 
 /// Runs a loaded scenario once per controller, all from one closing phase: the closing
 /// phase does not involve the controller, so it is simulated once and each controller's
-/// main phase starts from a copy of its end state. Each result is what
-/// [`execute_catching_with`] gives for the scenario with that controller, bit for bit
-/// (`tests/montecarlo.rs`); a panic is caught per controller. When the closing phase
-/// fails, each controller is run on its own, to report it as that would.
+/// main phase starts from a copy of its end state. The main phases then share their
+/// trajectory while the controllers agree ([`crate::runner::run_shared`]). Each result is
+/// what [`execute_catching_with`] gives for the scenario with that controller, bit for bit
+/// (`tests/montecarlo.rs`, `tests/lockstep.rs`); a panic is caught per controller. When the
+/// closing phase fails, each controller is run on its own, to report it as that would.
 pub fn execute_controllers(
     sc: &LoadedScenario,
     controllers: &[crate::refine::ControllerChoice],
