@@ -10,6 +10,10 @@
 //! bit for bit (`tests/montecarlo.rs` holds every shipped study's controllers to it).
 //! In the shipped studies every controller holds until the first perturbation, and the
 //! ones that never need to refine hold to the end of a mild trial.
+//!
+//! The wall-clock figures of an outcome (`wall_time`, `physics_time`, `sense_time`) are
+//! those of the trajectory it shares: the time spent simulating it once, reported by every
+//! controller that rode it. Only `control_time` is each controller's own.
 
 use super::trial::{ControllerRecords, Trial};
 use super::{ClosedGrasp, TrialConfig, TrialOutcome};
