@@ -1,5 +1,5 @@
 //! Issue 18: 3D replays through the binary. With the `replay` feature (`cargo test
-//! --release --features replay`, as CI runs it): recording changes no result, and a study
+//! --release --features replay --test integration`, as CI runs it): recording changes no result, and a study
 //! writes the replays of the trials it was asked for. Without it: `--record` is bad input
 //! that says how to build it in. The recording's content is read back with Rerun's own
 //! reader in `python/tests/test_replay.py`.
