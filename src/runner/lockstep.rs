@@ -115,27 +115,31 @@ fn run_group<'a>(mut g: Group<'a>, pending: &mut Vec<Group<'a>>, results: &mut R
             }
             // Every follower's answer: the ones that agree stay, the others part in groups
             // of equal answers, each led by its first member.
+            // (Nothing is allocated on a tick where every follower stays.)
             let mut parting: Vec<(Vec<f64>, Vec<Answer<'a>>)> = Vec::new();
-            let mut staying = Vec::with_capacity(g.followers.len());
-            for mut f in std::mem::take(&mut g.followers) {
+            let mut i = 0;
+            while i < g.followers.len() {
                 let answer = {
-                    let (trial, ctrl, dq) = (&g.trial, &mut *f.ctrl, &mut f.own.dq);
-                    catch(|| trial.consult(ctrl, time, dq))
+                    let (trial, f) = (&g.trial, &mut g.followers[i]);
+                    catch(|| trial.consult(&mut *f.ctrl, time, &mut f.own.dq))
                 };
                 let (out, us) = match answer {
                     Ok(a) => a,
                     Err(m) => {
+                        let f = g.followers.remove(i);
                         results[f.index] = Some(Err(MemberFailure::Panicked(m)));
                         continue;
                     }
                 };
-                g.trial.targets_after(Some(&f.own.dq), &mut key);
+                g.trial
+                    .targets_after(Some(&g.followers[i].own.dq), &mut key);
                 if lead.is_ok() && same_bits(&key, &lead_key) {
-                    f.own.count(out, us);
-                    staying.push(f);
-                } else if let Some((_, members)) =
-                    parting.iter_mut().find(|(k, _)| same_bits(k, &key))
-                {
+                    g.followers[i].own.count(out, us);
+                    i += 1;
+                    continue;
+                }
+                let f = g.followers.remove(i);
+                if let Some((_, members)) = parting.iter_mut().find(|(k, _)| same_bits(k, &key)) {
                     members.push((f, out, us));
                 } else {
                     parting.push((key.clone(), vec![(f, out, us)]));
@@ -162,7 +166,6 @@ fn run_group<'a>(mut g: Group<'a>, pending: &mut Vec<Group<'a>>, results: &mut R
                     Err(m) => fail(part, &MemberFailure::Panicked(m), results),
                 }
             }
-            g.followers = staying;
             let (out, us) = match lead {
                 Ok(a) => a,
                 Err(m) => {

@@ -422,8 +422,9 @@ impl<'a> Trial<'a> {
     /// whether there are more steps to run.
     pub fn step(&mut self) -> Result<bool, SimError> {
         if let Some((time, slip)) = self.advance()? {
-            let (out, control_us) = self.control(time)?;
-            self.record(time, slip, out, control_us);
+            self.prepare_control();
+            let (out, us) = self.consult_own(time);
+            self.finish_own_tick(time, slip, out, us)?;
         }
         Ok(!self.is_over())
     }
@@ -471,24 +472,21 @@ impl<'a> Trial<'a> {
         if !tick {
             return Ok(None);
         }
-        {
-            if let Some(f) = self.observer.as_mut() {
-                let (mut margin, mut touching) = (f64::INFINITY, 0);
-                for (p, pc) in self.truth.pads.iter().enumerate() {
-                    let c = &pc.contact;
-                    if self.plan.c_des[p].is_some() && pc.in_contact && c.normal_force > 0.0 {
-                        margin =
-                            margin.min(c.friction * c.normal_force - c.tangential_force.norm());
-                        touching += 1;
-                    }
+        if let Some(f) = self.observer.as_mut() {
+            let (mut margin, mut touching) = (f64::INFINITY, 0);
+            for (p, pc) in self.truth.pads.iter().enumerate() {
+                let c = &pc.contact;
+                if self.plan.c_des[p].is_some() && pc.in_contact && c.normal_force > 0.0 {
+                    margin = margin.min(c.friction * c.normal_force - c.tangential_force.norm());
+                    touching += 1;
                 }
-                f(&TickTruth {
-                    time: t + dt,
-                    displacement: slip,
-                    min_true_margin: if touching > 0 { margin } else { 0.0 },
-                    pads_in_contact: touching,
-                });
             }
+            f(&TickTruth {
+                time: t + dt,
+                displacement: slip,
+                min_true_margin: if touching > 0 { margin } else { 0.0 },
+                pads_in_contact: touching,
+            });
         }
         Ok(Some((t + dt, slip)))
     }
@@ -550,18 +548,9 @@ impl<'a> Trial<'a> {
         slip
     }
 
-    /// Control: the period's mean estimates, the friction belief and the slip flag, then the
-    /// controller's change of the joint targets, applied. Returns what it did and its wall
-    /// time, s.
-    fn control(&mut self, time: f64) -> Result<(ControlOutput, f64), SimError> {
-        self.prepare_control();
-        let (out, us) = self.consult_own(time);
-        self.apply_control(out, us)?;
-        Ok((out, us))
-    }
-
-    /// The part of a control tick that does not involve the controller: the period's mean
-    /// estimates, the friction belief and the slip flag.
+    /// Control, the part of a tick that does not involve the controller: the period's mean
+    /// estimates, the friction belief and the slip flag (then [`Self::consult_own`] asks
+    /// the controller and [`Self::finish_own_tick`] applies and records its answer).
     pub(crate) fn prepare_control(&mut self) {
         let mu = self.belief.mu;
         for (m, a) in self.mean.iter_mut().zip(self.acc.iter_mut()) {
