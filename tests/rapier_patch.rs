@@ -153,3 +153,96 @@ fn a_joint_moved_between_steps_is_seen_by_the_next_step_as_if_kinematics_ran() {
     );
     assert_ne!(moved, run(false, false), "the displacement changed nothing");
 }
+
+/// The narrow phase's far-pair test (patch 4) against Parry's distance query: a shape
+/// brought past a fixed one, from farther than Rapier's 4 cm broad-phase skin to
+/// overlapping, one millimetre per step, has contact points within the prediction distance
+/// exactly at the steps where the true distance is within it. A test that drops a pair too
+/// early (a box not loosened by the prediction distance, a skin forgotten) leaves steps
+/// with a true distance inside the prediction distance and no point.
+#[test]
+fn far_pairs_skipped_by_the_narrow_phase_are_farther_than_the_prediction_distance() {
+    let cases: [(&str, SharedShape, Rotation); 3] = [
+        ("ball", SharedShape::ball(0.012), Rotation::IDENTITY),
+        (
+            "tilted capsule",
+            SharedShape::capsule_z(0.015, 0.006),
+            Rotation::from_scaled_axis(Vector::new(0.4, 0.3, 0.0)),
+        ),
+        (
+            "rotated cuboid",
+            SharedShape::cuboid(0.01, 0.008, 0.006),
+            Rotation::from_scaled_axis(Vector::new(0.2, -0.5, 0.7)),
+        ),
+    ];
+    for (name, shape, rot) in cases {
+        let mut pw = PhysicsWorld::new();
+        pw.gravity = Vector::ZERO;
+        // As the project's worlds run (recycling would keep a pair's last contacts while
+        // it moves less than 5 cm).
+        pw.integration_parameters.contact_recycling = false;
+        let fixed = pw.insert_body(RigidBodyBuilder::fixed().build());
+        let target = pw.insert_collider(
+            ColliderBuilder::cuboid(0.025, 0.025, 0.025)
+                .contact_skin(0.0005)
+                .build(),
+            Some(fixed),
+        );
+        let start = Vector::new(-0.11, 0.004, 0.003);
+        let dt = pw.integration_parameters.dt;
+        let mover = pw.insert_body(
+            RigidBodyBuilder::dynamic()
+                .pose(Pose::from_parts(start, rot))
+                .linvel(Vector::new(0.001 / dt, 0.0, 0.0))
+                .lock_rotations()
+                .can_sleep(false)
+                .build(),
+        );
+        let moving = pw.insert_collider(ColliderBuilder::new(shape.clone()).build(), Some(mover));
+        let prediction = pw.integration_parameters.prediction_distance();
+        let skins = 0.0005;
+        let (mut far_steps, mut near_steps) = (0, 0);
+        for step in 0..80 {
+            // The step detects contacts at the poses it starts from.
+            let co1 = &pw.colliders[target];
+            let co2 = &pw.colliders[moving];
+            let dist = rapier3d::parry::query::distance(
+                co1.position(),
+                co1.shape(),
+                co2.position(),
+                co2.shape(),
+            )
+            .expect("supported shapes")
+            .distance;
+            pw.step();
+            let points = pw
+                .narrow_phase
+                .contact_pair(target, moving)
+                .and_then(|p| p.rigid())
+                .map_or(0, |r| {
+                    r.manifolds.iter().map(|m| m.points.len()).sum::<usize>()
+                });
+            // Rounding at the boundary decides either way; everything else must agree.
+            if (dist - (prediction + skins)).abs() < 1e-4 {
+                continue;
+            }
+            if dist < prediction + skins {
+                near_steps += 1;
+                assert!(
+                    points > 0,
+                    "{name}, step {step}: {dist} m apart and no contact point"
+                );
+            } else {
+                far_steps += 1;
+                assert_eq!(
+                    points, 0,
+                    "{name}, step {step}: {dist} m apart and a contact point"
+                );
+            }
+        }
+        assert!(
+            far_steps > 20 && near_steps > 10,
+            "{name}: {far_steps} far, {near_steps} near"
+        );
+    }
+}
