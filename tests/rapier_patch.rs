@@ -175,6 +175,8 @@ fn far_pairs_skipped_by_the_narrow_phase_are_farther_than_the_prediction_distanc
             Rotation::from_scaled_axis(Vector::new(0.2, -0.5, 0.7)),
         ),
     ];
+    // The cube's contact skin, m (the moving shapes have none).
+    const SKIN: f32 = 0.0005;
     for (name, shape, rot) in cases {
         let mut pw = PhysicsWorld::new();
         pw.gravity = Vector::ZERO;
@@ -184,7 +186,7 @@ fn far_pairs_skipped_by_the_narrow_phase_are_farther_than_the_prediction_distanc
         let fixed = pw.insert_body(RigidBodyBuilder::fixed().build());
         let target = pw.insert_collider(
             ColliderBuilder::cuboid(0.025, 0.025, 0.025)
-                .contact_skin(0.0005)
+                .contact_skin(SKIN)
                 .build(),
             Some(fixed),
         );
@@ -198,9 +200,8 @@ fn far_pairs_skipped_by_the_narrow_phase_are_farther_than_the_prediction_distanc
                 .can_sleep(false)
                 .build(),
         );
-        let moving = pw.insert_collider(ColliderBuilder::new(shape.clone()).build(), Some(mover));
+        let moving = pw.insert_collider(ColliderBuilder::new(shape).build(), Some(mover));
         let prediction = pw.integration_parameters.prediction_distance();
-        let skins = 0.0005;
         let (mut far_steps, mut near_steps) = (0, 0);
         for step in 0..80 {
             // The step detects contacts at the poses it starts from.
@@ -223,10 +224,10 @@ fn far_pairs_skipped_by_the_narrow_phase_are_farther_than_the_prediction_distanc
                     r.manifolds.iter().map(|m| m.points.len()).sum::<usize>()
                 });
             // Rounding at the boundary decides either way; everything else must agree.
-            if (dist - (prediction + skins)).abs() < 1e-4 {
+            if (dist - (prediction + SKIN)).abs() < 1e-4 {
                 continue;
             }
-            if dist < prediction + skins {
+            if dist < prediction + SKIN {
                 near_steps += 1;
                 assert!(
                     points > 0,

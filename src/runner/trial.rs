@@ -587,20 +587,8 @@ impl<'a> Trial<'a> {
         out.extend(self.targets.iter().zip(dq).map(|(t, d)| t + d));
     }
 
-    /// Applies the trial's own controller's answer (in `self.dq`): its status and time
-    /// counted, the joint targets moved.
-    fn apply_control(&mut self, out: ControlOutput, us: f64) -> Result<(), SimError> {
-        self.control_time += us;
-        *self.statuses.entry(out.status).or_insert(0) += 1;
-        for j in 0..self.dq.len() {
-            self.targets[j] += self.dq[j];
-        }
-        self.world.set_joint_targets(&self.targets)?;
-        self.targets.copy_from_slice(self.world.joint_targets());
-        Ok(())
-    }
-
-    /// The rest of a tick after [`Self::consult_own`]: the answer applied and recorded.
+    /// The rest of a tick after [`Self::consult_own`]: the answer (in `self.dq`) applied
+    /// (its status and time counted, the joint targets moved) and recorded.
     pub(crate) fn finish_own_tick(
         &mut self,
         time: f64,
@@ -608,7 +596,13 @@ impl<'a> Trial<'a> {
         out: ControlOutput,
         us: f64,
     ) -> Result<(), SimError> {
-        self.apply_control(out, us)?;
+        self.control_time += us;
+        *self.statuses.entry(out.status).or_insert(0) += 1;
+        for j in 0..self.dq.len() {
+            self.targets[j] += self.dq[j];
+        }
+        self.world.set_joint_targets(&self.targets)?;
+        self.targets.copy_from_slice(self.world.joint_targets());
         self.record(time, slip, out, us);
         Ok(())
     }
