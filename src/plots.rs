@@ -32,6 +32,12 @@ fn draw(e: impl std::fmt::Display) -> PlotError {
 }
 
 fn png(svg: &str, path: &Path) -> Result<(), PlotError> {
+    let pixmap = rasterise(&crisp_grid(&without_element_opacity(svg)))?;
+    Ok(std::fs::write(path, encode_rgb_png(&pixmap)?)?)
+}
+
+/// `svg` drawn on a white pixmap of its size.
+fn rasterise(svg: &str) -> Result<resvg::tiny_skia::Pixmap, PlotError> {
     use resvg::{tiny_skia, usvg};
     // The font database is built once per process (parsing the font is most of a small
     // plot's set-up).
@@ -49,14 +55,33 @@ fn png(svg: &str, path: &Path) -> Result<(), PlotError> {
         ..Default::default()
     };
     opt.font_family = "DejaVu Sans".into();
-    let tree = usvg::Tree::from_str(&without_element_opacity(svg), &opt).map_err(draw)?;
+    let tree = usvg::Tree::from_str(svg, &opt).map_err(draw)?;
     let size = tree.size().to_int_size();
     let mut pixmap =
         tiny_skia::Pixmap::new(size.width(), size.height()).ok_or_else(|| draw("empty plot"))?;
     pixmap.fill(tiny_skia::Color::WHITE);
     resvg::render(&tree, tiny_skia::Transform::default(), &mut pixmap.as_mut());
-    let bytes = pixmap.encode_png().map_err(draw)?;
-    Ok(std::fs::write(path, bytes)?)
+    Ok(pixmap)
+}
+
+/// The pixmap as an 8-bit RGB PNG. Every plot is drawn on an opaque white background, so
+/// its premultiplied RGBA pixels are plain RGB with alpha 255: dropping the alpha channel
+/// loses nothing and saves tiny-skia's demultiplying copy and a quarter of the bytes to
+/// filter and compress.
+fn encode_rgb_png(pixmap: &resvg::tiny_skia::Pixmap) -> Result<Vec<u8>, PlotError> {
+    let rgb: Vec<u8> = pixmap
+        .data()
+        .chunks_exact(4)
+        .flat_map(|p| [p[0], p[1], p[2]])
+        .collect();
+    let mut bytes = Vec::new();
+    let mut encoder = png::Encoder::new(&mut bytes, pixmap.width(), pixmap.height());
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    let mut writer = encoder.write_header().map_err(draw)?;
+    writer.write_image_data(&rgb).map_err(draw)?;
+    writer.finish().map_err(draw)?;
+    Ok(bytes)
 }
 
 /// `svg` with every element's `opacity` attribute turned into fill and stroke opacities
@@ -83,6 +108,16 @@ fn without_element_opacity(svg: &str) -> String {
     }
     out.push_str(rest);
     out
+}
+
+/// `svg` with its `<line>` and `<rect>` elements drawn without anti-aliasing. Plotters
+/// writes those only for axis-aligned shapes on whole pixels (the grid, the background,
+/// the legend's box, the taxels), where anti-aliasing only blurs a one-pixel line over two
+/// columns; tiny-skia's anti-aliased hairlines and rectangles cost several times its plain
+/// ones. Series, axes and marks are `<polyline>`s and keep it.
+fn crisp_grid(svg: &str) -> String {
+    svg.replace("<line ", "<line shape-rendering=\"crispEdges\" ")
+        .replace("<rect ", "<rect shape-rendering=\"crispEdges\" ")
 }
 
 /// A named line: label, colour, thin (a reference line), points.
@@ -129,6 +164,7 @@ fn series_plot(
             .map_err(draw)?;
         chart
             .configure_mesh()
+            .max_light_lines(0)
             .x_desc("time (s)")
             .y_desc(y_label)
             .label_style(("sans-serif", 14))
@@ -377,6 +413,7 @@ pub fn robustness_plot(
             .map_err(draw)?;
         chart
             .configure_mesh()
+            .max_light_lines(0)
             .x_desc(x_label)
             .y_desc("success rate")
             .label_style(("sans-serif", 14))
@@ -420,4 +457,72 @@ pub fn robustness_plot(
         root.present().map_err(draw)?;
     }
     png(&svg, path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SHAPES: &str = r##"<svg width="40" height="30" viewBox="0 0 40 30" xmlns="http://www.w3.org/2000/svg">
+<rect x="0" y="0" width="40" height="30" fill="#FFFFFF" stroke="none"/>
+<rect x="3" y="4" width="16" height="16" fill="#C81E05" stroke="none"/>
+<rect x="20" y="4" width="16" height="16" fill="#EBEBEB" stroke="none"/>
+<line stroke="#000000" stroke-width="1" stroke-opacity="0.2" x1="2.5" y1="25" x2="37.5" y2="25"/>
+<polyline fill="none" stroke="#1F77B4" stroke-width="2" points="1,28 20,2 39,27 "/>
+</svg>"##;
+
+    #[test]
+    fn the_rgb_png_decodes_to_the_rendered_pixels() {
+        let pixmap = rasterise(SHAPES).unwrap();
+        let bytes = encode_rgb_png(&pixmap).unwrap();
+        let mut reader = png::Decoder::new(std::io::Cursor::new(bytes))
+            .read_info()
+            .unwrap();
+        let mut out = vec![0; reader.output_buffer_size()];
+        let info = reader.next_frame(&mut out).unwrap();
+        assert_eq!((info.width, info.height), (40, 30));
+        assert_eq!(info.color_type, png::ColorType::Rgb);
+        // The pixmap is opaque, so each premultiplied pixel is its colour.
+        let rgba = pixmap.data();
+        assert!(rgba.chunks_exact(4).all(|p| p[3] == 255));
+        let rgb: Vec<u8> = rgba
+            .chunks_exact(4)
+            .flat_map(|p| [p[0], p[1], p[2]])
+            .collect();
+        assert_eq!(out[..info.buffer_size()], rgb[..]);
+        // The anti-aliased diagonal line put intermediate shades in, so the comparison
+        // covers more than flat fills.
+        assert!(
+            rgb.chunks_exact(3)
+                .any(|p| p[0] > 31 && p[0] < 200 && p[2] > 180)
+        );
+    }
+
+    #[test]
+    fn crisp_rectangles_on_whole_pixels_match_anti_aliased_ones() {
+        let rects = SHAPES
+            .lines()
+            .filter(|l| !l.starts_with("<line") && !l.starts_with("<polyline"))
+            .collect::<Vec<_>>()
+            .join("\n");
+        let (smooth, crisp) = (
+            rasterise(&rects).unwrap(),
+            rasterise(&crisp_grid(&rects)).unwrap(),
+        );
+        assert_eq!(smooth.data(), crisp.data());
+        // The polyline keeps its anti-aliasing, and the grid line is one pixel row instead
+        // of two half-covered ones.
+        let (smooth, crisp) = (
+            rasterise(SHAPES).unwrap(),
+            rasterise(&crisp_grid(SHAPES)).unwrap(),
+        );
+        let row = |p: &resvg::tiny_skia::Pixmap, y: usize, x: usize| p.data()[(y * 40 + x) * 4];
+        assert_eq!(
+            (0..40).map(|x| row(&crisp, 28, x)).collect::<Vec<_>>(),
+            (0..40).map(|x| row(&smooth, 28, x)).collect::<Vec<_>>()
+        );
+        let shaded =
+            |p: &resvg::tiny_skia::Pixmap| (23..27).filter(|&y| row(p, y, 30) < 255).count();
+        assert_eq!((shaded(&smooth), shaded(&crisp)), (2, 1));
+    }
 }
