@@ -111,6 +111,73 @@ fn the_patched_mass_matrix_equals_jt_m_j_assembled_from_the_bodies() {
     }
 }
 
+/// A state of every body, bit for bit: poses and velocities as raw bits.
+fn state_bits(pw: &PhysicsWorld, bodies: &[RigidBodyHandle]) -> Vec<u32> {
+    bodies
+        .iter()
+        .flat_map(|h| {
+            let rb = &pw.bodies[*h];
+            let (p, q) = (rb.translation(), rb.rotation());
+            let (v, w) = (rb.linvel(), rb.angvel());
+            [
+                p.x, p.y, p.z, q.x, q.y, q.z, q.w, v.x, v.y, v.z, w.x, w.y, w.z,
+            ]
+        })
+        .map(f32::to_bits)
+        .collect()
+}
+
+/// The fixed-size assembly of a small multibody's mass matrices (patch 5) is the general
+/// one's, bit for bit: two copies of a chain thrown under gravity with spinning links (so
+/// that the gyroscopic and Coriolis terms are large), one forced onto the general path,
+/// stay identical over 600 steps (a changed order of one product's sums shows within 300).
+#[test]
+fn the_fixed_size_mass_matrix_assembly_is_bit_identical_to_the_general_one() {
+    let world = |general: bool| {
+        let (mut pw, joints, links) = chain(5);
+        pw.gravity = Vector::new(0.0, 0.0, -9.81);
+        pw.integration_parameters.dt = 0.001;
+        for h in &links {
+            *pw.bodies[*h].activation_mut() = RigidBodyActivation::cannot_sleep();
+        }
+        let (mb, _) = pw.multibody_joints.get_mut(joints[0]).expect("joint");
+        mb.set_general_assembly(general);
+        // Rapier's default joint damping would stop these light links within a step.
+        mb.damping_mut().fill(0.0);
+        for (k, v) in mb.generalized_velocity_mut().iter_mut().enumerate() {
+            *v = [4.0, -6.0, 9.0, -3.0, 7.0][k];
+        }
+        (pw, links)
+    };
+    let (mut small, links) = world(false);
+    let (mut general, _) = world(true);
+    let start: Vec<Vector> = links
+        .iter()
+        .map(|h| small.bodies[*h].translation())
+        .collect();
+    for step in 0..600 {
+        small.step();
+        general.step();
+        assert_eq!(
+            state_bits(&small, &links),
+            state_bits(&general, &links),
+            "step {step}"
+        );
+    }
+    // The chain really moved and spun (the comparison is not of two resting copies).
+    for (k, h) in links.iter().enumerate() {
+        let rb = &small.bodies[*h];
+        let moved = (rb.translation() - start[k]).length();
+        // The first link's centre is on its joint's axis.
+        assert!(k == 0 || moved > 0.005, "link {k} moved {moved} m");
+        assert!(
+            rb.angvel().length() > 1.0,
+            "link {k}: |ω| = {}",
+            rb.angvel().length()
+        );
+    }
+}
+
 /// Skipping the step's first forward kinematics when nothing changed must not skip it when
 /// something did: a joint displaced between two steps gives the same state as one whose
 /// forward kinematics was run by hand after the displacement, bit for bit.
