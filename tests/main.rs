@@ -18,6 +18,7 @@ mod mjcf;
 mod montecarlo;
 mod no_alloc;
 mod plan;
+mod published_studies;
 mod rapier_patch;
 mod recorded_outputs;
 mod refine;
