@@ -20,6 +20,7 @@ mod no_alloc;
 mod plan;
 mod published_studies;
 mod rapier_patch;
+mod readme_examples;
 mod recorded_outputs;
 mod refine;
 mod replay;
