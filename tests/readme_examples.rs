@@ -9,8 +9,14 @@
 use crate::common::{tg, tmp_dir};
 use std::path::Path;
 
+/// A file of the crate, by its path from the crate root.
+fn crate_file(path: &str) -> String {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join(path);
+    std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
 fn readme() -> String {
-    std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md")).unwrap()
+    crate_file("README.md")
 }
 
 /// The lines of the README's `text` block that starts with the line `$ {command}`, the
@@ -56,10 +62,7 @@ fn the_readmes_scenario_example_is_what_slip_toml_prints() {
 
 #[test]
 fn the_readmes_compare_example_is_the_recorded_table() {
-    let recorded = std::fs::read_to_string(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/recorded/compare.txt"),
-    )
-    .unwrap();
+    let recorded = crate_file("tests/fixtures/recorded/compare.txt");
     let shown = example(&readme(), "cargo run --release -- compare");
     // compare.txt keeps the two header lines and, per controller, every column but the two
     // timing ones (control µs per tick, control / physics).
@@ -80,10 +83,7 @@ fn the_readmes_compare_example_is_the_recorded_table() {
 
 #[test]
 fn the_readmes_hold_example_is_the_recorded_figure() {
-    let recorded = std::fs::read_to_string(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/recorded/hold.txt"),
-    )
-    .unwrap();
+    let recorded = crate_file("tests/fixtures/recorded/hold.txt");
     let shown = example(&readme(), "cargo run --release -- hold");
     // `hold` runs the four-finger setup; hold.txt records it first. The second line is the
     // wall time.
