@@ -7,7 +7,7 @@
 //! a McNemar p against `gradient` of 0.006 where it gave 0.03). `scripts/eval_studies.sh`
 //! re-runs the studies and writes what this test reads.
 
-use crate::common::tg;
+use crate::common::{crate_file, text_block_after, tg};
 use serde_json::Value;
 use std::path::Path;
 
@@ -29,17 +29,7 @@ fn json(p: &Path) -> Value {
 
 /// The `controller  successes/trials` rows of the README's text block for `study`.
 fn readme_successes(readme: &str, study: &str) -> Vec<(String, u64, u64)> {
-    let header = format!("**`{study}.toml`**");
-    let at = readme
-        .find(&header)
-        .unwrap_or_else(|| panic!("README: no paragraph {header}"));
-    let block = &readme[at..];
-    let start = block.find("```text\n").expect("README: no text block") + 8;
-    let end = start
-        + block[start..]
-            .find("\n```")
-            .expect("README: unclosed block");
-    block[start..end]
+    text_block_after(readme, &format!("**`{study}.toml`**"))
         .lines()
         .skip(1)
         .map_while(|l| {
@@ -54,7 +44,7 @@ fn readme_successes(readme: &str, study: &str) -> Vec<(String, u64, u64)> {
 #[test]
 fn the_published_study_figures_are_what_the_code_gives_today() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
+    let readme = crate_file("README.md");
     let stale = "run scripts/eval_studies.sh and update the README's tables from its output";
     for study in STUDIES {
         let docs = root.join("docs/montecarlo").join(study);
@@ -65,7 +55,7 @@ fn the_published_study_figures_are_what_the_code_gives_today() {
         );
 
         // The first records, re-run now, byte for byte.
-        let head = std::fs::read_to_string(docs.join("trials_head.jsonl")).unwrap();
+        let head = crate_file(&format!("docs/montecarlo/{study}/trials_head.jsonl"));
         let n = head.lines().count();
         assert!(n >= 3, "{study}: trials_head.jsonl holds {n} records");
         let out = crate::common::tmp_dir("published");

@@ -6,14 +6,8 @@
 //! `hold=193 solved=7`), and `check scenarios/` passing 20 scenarios of 23, while the
 //! recorded outputs had been re-recorded.
 
-use crate::common::{tg, tmp_dir};
+use crate::common::{crate_file, text_block_after, tg, tmp_dir};
 use std::path::Path;
-
-/// A file of the crate, by its path from the crate root.
-fn crate_file(path: &str) -> String {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join(path);
-    std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
-}
 
 fn readme() -> String {
     crate_file("README.md")
@@ -22,13 +16,11 @@ fn readme() -> String {
 /// The lines of the README's `text` block that starts with the line `$ {command}`, the
 /// command line itself left out.
 fn example(readme: &str, command: &str) -> Vec<String> {
-    let prompt = format!("```text\n$ {command}\n");
-    let at = readme
-        .find(&prompt)
-        .unwrap_or_else(|| panic!("README: no example of `{command}`"))
-        + prompt.len();
-    let end = at + readme[at..].find("\n```").expect("README: unclosed block");
-    readme[at..end].lines().map(str::to_string).collect()
+    text_block_after(readme, &format!("```text\n$ {command}\n"))
+        .lines()
+        .skip(1)
+        .map(str::to_string)
+        .collect()
 }
 
 #[test]

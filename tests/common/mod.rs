@@ -19,6 +19,32 @@ pub fn tg(args: &[&str]) -> (i32, String, String) {
     )
 }
 
+/// A file of the crate, by its path from the crate root (a panic naming it if unreadable).
+#[allow(dead_code)]
+pub fn crate_file(path: &str) -> String {
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(path);
+    std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// The body of the first ```` ```text ```` block of `text` that opens at or after the first
+/// occurrence of `marker` (a heading, or the block's own opening line).
+#[allow(dead_code)]
+pub fn text_block_after<'a>(text: &'a str, marker: &str) -> &'a str {
+    let at = text
+        .find(marker)
+        .unwrap_or_else(|| panic!("no {marker:?} in the text"));
+    let start = at
+        + text[at..]
+            .find("```text\n")
+            .unwrap_or_else(|| panic!("no text block after {marker:?}"))
+        + "```text\n".len();
+    let end = start
+        + text[start..]
+            .find("\n```")
+            .unwrap_or_else(|| panic!("the text block after {marker:?} is not closed"));
+    &text[start..end]
+}
+
 /// A fresh, empty temporary folder, unique per process and call (`tg-<tag>-<pid>-<n>`).
 #[allow(dead_code)]
 pub fn tmp_dir(tag: &str) -> std::path::PathBuf {
