@@ -314,3 +314,74 @@ fn far_pairs_skipped_by_the_narrow_phase_are_farther_than_the_prediction_distanc
         );
     }
 }
+
+/// A deterministic pseudo-random value in [-1, 1).
+fn rnd(s: &mut u64) -> f32 {
+    *s = s
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    ((*s >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
+}
+
+/// Patch 6: a small mass matrix's stack LU solves as nalgebra's LU does, bit for bit
+/// (factors and pivots alike: every right-hand side of an identity gives the same
+/// columns), on random, symmetric positive-definite, rank-deficient, zero-column and
+/// badly scaled matrices of every size the patch covers, with several right-hand sides.
+#[test]
+fn the_stack_mass_matrix_lu_solves_bit_for_bit_as_nalgebras() {
+    use rapier3d::dynamics::{MassLu, SMALL_LU_DIM};
+    let bits = |m: &DMatrix<f32>| m.iter().map(|v| v.to_bits()).collect::<Vec<u32>>();
+    let mut s = 7u64;
+    let mut swapped = 0;
+    for n in 1..=SMALL_LU_DIM {
+        for case in 0..200 {
+            let mut m = DMatrix::from_fn(n, n, |_, _| rnd(&mut s));
+            match case % 5 {
+                1 => m = &m * m.transpose() + DMatrix::identity(n, n) * 1e-3,
+                2 if n > 1 => {
+                    let c0 = m.column(0) * 2.0;
+                    m.set_column(n - 1, &c0);
+                }
+                3 => m.column_mut(0).fill(0.0),
+                4 => m.row_mut(0).iter_mut().for_each(|v| *v *= 1e-6),
+                _ => {}
+            }
+            let want_lu = nalgebra::LU::new(m.clone());
+            swapped += !want_lu.p().is_empty() as usize;
+            let got_lu = MassLu::new(m.as_view(), true);
+            assert!(matches!(got_lu, MassLu::Small(_)), "n = {n}");
+            let mut rhs = DMatrix::from_fn(n, 3 + n, |_, _| rnd(&mut s));
+            rhs.columns_mut(3, n).copy_from(&DMatrix::identity(n, n));
+            let (mut want, mut got) = (rhs.clone(), rhs.clone());
+            let want_ok = want_lu.solve_mut(&mut want);
+            assert_eq!(want_ok, got_lu.solve_mut(&mut got), "n = {n}, case {case}");
+            assert_eq!(bits(&want), bits(&got), "n = {n}, case {case}");
+            // Column by column (as Rapier's rows solve) gives the same bits too.
+            let mut one = DVector::from_column_slice(rhs.column(0).as_slice());
+            let mut want_one = one.clone();
+            if want_lu.solve_mut(&mut want_one) {
+                got_lu.solve_mut(&mut one);
+                assert_eq!(
+                    one.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    want_one.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+                );
+            }
+        }
+    }
+    // The cases exercise pivoting (not only matrices factored in their own row order).
+    assert!(
+        swapped > 500,
+        "{swapped} of 1600 factorisations swapped rows"
+    );
+    // Larger matrices, and the general-assembly hook, keep nalgebra's LU.
+    let big = DMatrix::<f32>::identity(SMALL_LU_DIM + 1, SMALL_LU_DIM + 1);
+    assert!(matches!(
+        MassLu::new(big.as_view(), true),
+        MassLu::General(_)
+    ));
+    let four = DMatrix::<f32>::identity(4, 4);
+    assert!(matches!(
+        MassLu::new(four.as_view(), false),
+        MassLu::General(_)
+    ));
+}
