@@ -178,6 +178,65 @@ fn the_fixed_size_mass_matrix_assembly_is_bit_identical_to_the_general_one() {
     }
 }
 
+/// Patch 7: a multibody's own joint rows (motors, limits) solved on the fixed-size path
+/// are the general path's, bit for bit. Two copies of a five-link chain under gravity,
+/// each joint driven by a position motor towards a target past one of its limits, one
+/// copy forced onto the general paths, stay identical over 600 steps; the motors and the
+/// limits really act (every joint moves towards its target, most end on their limits).
+#[test]
+fn the_fixed_size_joint_rows_are_bit_identical_to_the_general_ones() {
+    // The chain starts at 0.3, 0.5, …, 1.1 rad: inside the limits.
+    let (lo, hi) = (-1.2_f32, 1.2_f32);
+    let world = |general: bool| {
+        let (mut pw, joints, links) = chain(5);
+        pw.gravity = Vector::new(0.0, 0.0, -9.81);
+        pw.integration_parameters.dt = 0.001;
+        for h in &links {
+            *pw.bodies[*h].activation_mut() = RigidBodyActivation::cannot_sleep();
+        }
+        for (k, h) in joints.iter().enumerate() {
+            let (mb, link) = pw.multibody_joints.get_mut(*h).expect("joint");
+            let data = &mut mb.link_mut(link).expect("link").joint.data;
+            data.set_limits(JointAxis::AngX, [lo, hi]);
+            let target = if k % 2 == 0 { 2.0 } else { -2.0 };
+            data.set_motor_position(JointAxis::AngX, target, 2000.0, 60.0);
+        }
+        let (mb, _) = pw.multibody_joints.get_mut(joints[0]).expect("joint");
+        mb.set_general_assembly(general);
+        (pw, joints)
+    };
+    let (mut small, joints) = world(false);
+    let (mut general, _) = world(true);
+    let links: Vec<RigidBodyHandle> = small.bodies.iter().map(|(h, _)| h).collect();
+    for step in 0..600 {
+        small.step();
+        general.step();
+        assert_eq!(
+            state_bits(&small, &links),
+            state_bits(&general, &links),
+            "step {step}"
+        );
+    }
+    // The motors drive every joint towards its target (by more than 0.3 rad from where
+    // it started, or onto the limit on that side), and the limits stop them there.
+    let (mb, _) = small.multibody_joints.get(joints[0]).expect("joint");
+    let mut at_limit = 0;
+    for (k, h) in joints.iter().enumerate() {
+        let (_, link) = small.multibody_joints.get(*h).expect("joint");
+        let q = mb.link(link).expect("link").joint.coords()[3];
+        let (q0, sign) = (0.3 + 0.2 * k as f32, if k % 2 == 0 { 1.0 } else { -1.0 });
+        let limit = if sign > 0.0 { hi } else { lo };
+        let on_limit = (q - limit).abs() < 0.01;
+        assert!(
+            sign * (q - q0) > 0.3 || on_limit,
+            "joint {k}: {q0} -> {q} rad"
+        );
+        assert!(q > lo - 0.01 && q < hi + 0.01, "joint {k}: q = {q} rad");
+        at_limit += on_limit as usize;
+    }
+    assert!(at_limit >= 3, "{at_limit} joints at a limit");
+}
+
 /// Skipping the step's first forward kinematics when nothing changed must not skip it when
 /// something did: a joint displaced between two steps gives the same state as one whose
 /// forward kinematics was run by hand after the displacement, bit for bit.
