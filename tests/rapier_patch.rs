@@ -237,6 +237,76 @@ fn the_fixed_size_joint_rows_are_bit_identical_to_the_general_ones() {
     assert!(at_limit >= 3, "{at_limit} joints at a limit");
 }
 
+/// Patches 8 and 9: a multibody's contact rows (their Jacobians `Jᵀ f` and `M⁻¹ J`, and
+/// their solve against its velocities) on the fixed-size paths are the general paths',
+/// bit for bit. Two copies of a five-link chain, motors holding its joints, thrown onto a
+/// fixed slab and a dynamic box under gravity, one copy forced onto the general paths,
+/// stay identical over 600 steps; the contacts really act (the links come to rest on the
+/// slab, above it, and the box is pushed).
+#[test]
+fn the_fixed_size_contact_rows_are_bit_identical_to_the_general_ones() {
+    let world = |general: bool| {
+        let (mut pw, joints, links) = chain(5);
+        pw.gravity = Vector::new(0.0, 0.0, -9.81);
+        pw.integration_parameters.dt = 0.001;
+        for h in &links {
+            *pw.bodies[*h].activation_mut() = RigidBodyActivation::cannot_sleep();
+        }
+        let slab = pw.insert_body(
+            RigidBodyBuilder::fixed()
+                .translation(Vector::new(0.1, 0.0, -0.05))
+                .build(),
+        );
+        pw.insert_collider(ColliderBuilder::cuboid(0.3, 0.3, 0.01).build(), Some(slab));
+        let cube = pw.insert_body(
+            RigidBodyBuilder::dynamic()
+                .translation(Vector::new(0.16, 0.03, -0.025))
+                .build(),
+        );
+        pw.insert_collider(
+            ColliderBuilder::cuboid(0.015, 0.015, 0.015)
+                .density(300.0)
+                .build(),
+            Some(cube),
+        );
+        for h in &joints {
+            let (mb, link) = pw.multibody_joints.get_mut(*h).expect("joint");
+            let data = &mut mb.link_mut(link).expect("link").joint.data;
+            data.set_motor_position(JointAxis::AngX, 0.0, 50.0, 5.0);
+        }
+        let (mb, _) = pw.multibody_joints.get_mut(joints[0]).expect("joint");
+        mb.set_general_assembly(general);
+        (pw, links, cube)
+    };
+    let (mut small, links, cube) = world(false);
+    let (mut general, _, _) = world(true);
+    let mut all = links.clone();
+    all.push(cube);
+    let cube0 = small.bodies[cube].translation();
+    let mut touching = 0;
+    for step in 0..600 {
+        small.step();
+        general.step();
+        assert_eq!(
+            state_bits(&small, &all),
+            state_bits(&general, &all),
+            "step {step}"
+        );
+        touching += small
+            .narrow_phase
+            .contact_pairs()
+            .filter(|p| p.has_any_active_contact())
+            .count();
+    }
+    assert!(touching > 1000, "{touching} touching pair-steps");
+    for (k, h) in links.iter().enumerate().skip(1) {
+        let z = small.bodies[*h].translation().z;
+        assert!(z > -0.045, "link {k} at z = {z} m, inside the slab");
+    }
+    let pushed = (small.bodies[cube].translation() - cube0).length();
+    assert!(pushed > 1e-3, "the box moved {pushed} m");
+}
+
 /// Skipping the step's first forward kinematics when nothing changed must not skip it when
 /// something did: a joint displaced between two steps gives the same state as one whose
 /// forward kinematics was run by hand after the displacement, bit for bit.
