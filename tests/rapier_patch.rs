@@ -127,6 +127,43 @@ fn state_bits(pw: &PhysicsWorld, bodies: &[RigidBodyHandle]) -> Vec<u32> {
         .collect()
 }
 
+/// `chain(5)` under gravity at dt = 1 ms, its links kept awake: the start of the tests
+/// that compare the fixed-size paths with the general ones.
+fn falling_chain() -> (
+    PhysicsWorld,
+    Vec<MultibodyJointHandle>,
+    Vec<RigidBodyHandle>,
+) {
+    let (mut pw, joints, links) = chain(5);
+    pw.gravity = Vector::new(0.0, 0.0, -9.81);
+    pw.integration_parameters.dt = 0.001;
+    for h in &links {
+        *pw.bodies[*h].activation_mut() = RigidBodyActivation::cannot_sleep();
+    }
+    (pw, joints, links)
+}
+
+/// Steps both worlds `steps` times, asserting after each step that `bodies` are in the
+/// same state bit for bit, and hands `small` to `each` after every step.
+fn step_in_lockstep(
+    small: &mut PhysicsWorld,
+    general: &mut PhysicsWorld,
+    bodies: &[RigidBodyHandle],
+    steps: usize,
+    mut each: impl FnMut(&PhysicsWorld),
+) {
+    for step in 0..steps {
+        small.step();
+        general.step();
+        assert_eq!(
+            state_bits(small, bodies),
+            state_bits(general, bodies),
+            "step {step}"
+        );
+        each(small);
+    }
+}
+
 /// The fixed-size assembly of a small multibody's mass matrices (patch 5) is the general
 /// one's, bit for bit: two copies of a chain thrown under gravity with spinning links (so
 /// that the gyroscopic and Coriolis terms are large), one forced onto the general path,
@@ -134,12 +171,7 @@ fn state_bits(pw: &PhysicsWorld, bodies: &[RigidBodyHandle]) -> Vec<u32> {
 #[test]
 fn the_fixed_size_mass_matrix_assembly_is_bit_identical_to_the_general_one() {
     let world = |general: bool| {
-        let (mut pw, joints, links) = chain(5);
-        pw.gravity = Vector::new(0.0, 0.0, -9.81);
-        pw.integration_parameters.dt = 0.001;
-        for h in &links {
-            *pw.bodies[*h].activation_mut() = RigidBodyActivation::cannot_sleep();
-        }
+        let (mut pw, joints, links) = falling_chain();
         let (mb, _) = pw.multibody_joints.get_mut(joints[0]).expect("joint");
         mb.set_general_assembly(general);
         // Rapier's default joint damping would stop these light links within a step.
@@ -155,15 +187,7 @@ fn the_fixed_size_mass_matrix_assembly_is_bit_identical_to_the_general_one() {
         .iter()
         .map(|h| small.bodies[*h].translation())
         .collect();
-    for step in 0..600 {
-        small.step();
-        general.step();
-        assert_eq!(
-            state_bits(&small, &links),
-            state_bits(&general, &links),
-            "step {step}"
-        );
-    }
+    step_in_lockstep(&mut small, &mut general, &links, 600, |_| {});
     // The chain really moved and spun (the comparison is not of two resting copies).
     for (k, h) in links.iter().enumerate() {
         let rb = &small.bodies[*h];
@@ -188,12 +212,7 @@ fn the_fixed_size_joint_rows_are_bit_identical_to_the_general_ones() {
     // The chain starts at 0.3, 0.5, …, 1.1 rad: inside the limits.
     let (lo, hi) = (-1.2_f32, 1.2_f32);
     let world = |general: bool| {
-        let (mut pw, joints, links) = chain(5);
-        pw.gravity = Vector::new(0.0, 0.0, -9.81);
-        pw.integration_parameters.dt = 0.001;
-        for h in &links {
-            *pw.bodies[*h].activation_mut() = RigidBodyActivation::cannot_sleep();
-        }
+        let (mut pw, joints, _) = falling_chain();
         for (k, h) in joints.iter().enumerate() {
             let (mb, link) = pw.multibody_joints.get_mut(*h).expect("joint");
             let data = &mut mb.link_mut(link).expect("link").joint.data;
@@ -208,15 +227,7 @@ fn the_fixed_size_joint_rows_are_bit_identical_to_the_general_ones() {
     let (mut small, joints) = world(false);
     let (mut general, _) = world(true);
     let links: Vec<RigidBodyHandle> = small.bodies.iter().map(|(h, _)| h).collect();
-    for step in 0..600 {
-        small.step();
-        general.step();
-        assert_eq!(
-            state_bits(&small, &links),
-            state_bits(&general, &links),
-            "step {step}"
-        );
-    }
+    step_in_lockstep(&mut small, &mut general, &links, 600, |_| {});
     // The motors drive every joint towards its target (by more than 0.3 rad from where
     // it started, or onto the limit on that side), and the limits stop them there.
     let (mb, _) = small.multibody_joints.get(joints[0]).expect("joint");
@@ -246,12 +257,7 @@ fn the_fixed_size_joint_rows_are_bit_identical_to_the_general_ones() {
 #[test]
 fn the_fixed_size_contact_rows_are_bit_identical_to_the_general_ones() {
     let world = |general: bool| {
-        let (mut pw, joints, links) = chain(5);
-        pw.gravity = Vector::new(0.0, 0.0, -9.81);
-        pw.integration_parameters.dt = 0.001;
-        for h in &links {
-            *pw.bodies[*h].activation_mut() = RigidBodyActivation::cannot_sleep();
-        }
+        let (mut pw, joints, links) = falling_chain();
         let slab = pw.insert_body(
             RigidBodyBuilder::fixed()
                 .translation(Vector::new(0.1, 0.0, -0.05))
@@ -284,20 +290,13 @@ fn the_fixed_size_contact_rows_are_bit_identical_to_the_general_ones() {
     all.push(cube);
     let cube0 = small.bodies[cube].translation();
     let mut touching = 0;
-    for step in 0..600 {
-        small.step();
-        general.step();
-        assert_eq!(
-            state_bits(&small, &all),
-            state_bits(&general, &all),
-            "step {step}"
-        );
-        touching += small
+    step_in_lockstep(&mut small, &mut general, &all, 600, |pw| {
+        touching += pw
             .narrow_phase
             .contact_pairs()
             .filter(|p| p.has_any_active_contact())
             .count();
-    }
+    });
     assert!(touching > 1000, "{touching} touching pair-steps");
     for (k, h) in links.iter().enumerate().skip(1) {
         let z = small.bodies[*h].translation().z;
