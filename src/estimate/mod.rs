@@ -134,24 +134,50 @@ pub const EDGE_SPREAD: f64 = 2.0;
 /// to trust. `None` when no such plateau is seen (full stick, or too few taxels).
 pub fn edge_friction(pressure: &[f64], shear: &[Vector3<f64>]) -> Option<f64> {
     let p0 = pressure.iter().copied().fold(0.0, f64::max);
+    let all: Vec<usize> = (0..pressure.len()).collect();
+    edge_friction_with(
+        pressure,
+        shear,
+        p0,
+        &all,
+        &mut Vec::with_capacity(pressure.len()),
+    )
+}
+
+/// [`edge_friction`] with the peak pressure `p0` known, over the taxels `loaded` (in
+/// order; every taxel with a positive pressure must be among them), with a reusable buffer
+/// for the trusted taxels' (ratio, pressure) so that each ratio is computed once.
+fn edge_friction_with(
+    pressure: &[f64],
+    shear: &[Vector3<f64>],
+    p0: f64,
+    loaded: &[usize],
+    trusted: &mut Vec<(f64, f64)>,
+) -> Option<f64> {
     if p0 <= 0.0 || shear.len() != pressure.len() {
         return None;
     }
     let floor = EDGE_MIN_PRESSURE * p0;
-    let ratio = |k: usize| shear[k].norm() / pressure[k];
-    let trusted = || (0..pressure.len()).filter(|&k| pressure[k] >= floor);
-    let top = trusted().map(ratio).fold(0.0, f64::max);
+    trusted.clear();
+    let mut top = 0.0_f64;
+    for &k in loaded {
+        let p = pressure[k];
+        if p >= floor {
+            let r = shear[k].norm() / p;
+            top = top.max(r);
+            trusted.push((r, p));
+        }
+    }
     if top <= 0.0 {
         return None;
     }
     let (mut n, mut sum, mut lo, mut hi) = (0, 0.0, f64::INFINITY, 0.0_f64);
-    for k in trusted() {
-        let r = ratio(k);
+    for &(r, p) in trusted.iter() {
         if r >= (1.0 - EDGE_PLATEAU) * top {
             n += 1;
             sum += r;
-            lo = lo.min(pressure[k]);
-            hi = hi.max(pressure[k]);
+            lo = lo.min(p);
+            hi = hi.max(p);
         }
     }
     (n >= 3 && hi >= EDGE_SPREAD * lo).then(|| sum / n as f64)
@@ -199,6 +225,20 @@ pub fn pad_normal(shape: &PadShape, p: &Point3<f64>) -> Vector3<f64> {
     }
 }
 
+/// The 4-neighbours of taxel `k` on a `rows` × `cols` grid (row-major) that are among the
+/// first `n`.
+fn neighbours(k: usize, rows: usize, cols: usize, n: usize) -> impl Iterator<Item = usize> {
+    let (i, j) = (k / cols, k % cols);
+    [
+        (i > 0, k.wrapping_sub(cols)),
+        (i + 1 < rows, k + cols),
+        (j > 0, k.wrapping_sub(1)),
+        (j + 1 < cols, k + 1),
+    ]
+    .into_iter()
+    .filter_map(move |(ok, m)| (ok && m < n).then_some(m))
+}
+
 /// The estimator of one pad, with its state (contact flag, rest centre of pressure, dead
 /// taxel detection).
 #[derive(Clone, Debug)]
@@ -213,10 +253,19 @@ pub struct PadEstimator {
     zero_run: Vec<u32>,
     dead: Vec<bool>,
     weights: Vec<f64>,
+    /// The taxels of the current update with a positive weight, in order.
+    lit: Vec<usize>,
+    /// Scratch: lit 4-neighbours per taxel.
     lit_neighbours: Vec<u8>,
+    /// Whether any taxel is believed dead.
+    any_dead: bool,
     /// The taxels whose zero count the last full update advanced (read exactly 0 amid at
-    /// least 3 lit neighbours), in order.
+    /// least 3 lit neighbours), in order; every other taxel's count is 0.
     counting: Vec<usize>,
+    /// Scratch: the taxels this update counts up, with their new counts.
+    fresh: Vec<(usize, u32)>,
+    /// Scratch for [`edge_friction_with`].
+    trusted: Vec<(f64, f64)>,
     /// The pad-frame result of the last update, which a repeat of its reading reuses
     /// ([`Self::update_repeat`]); `None` before the first and after a tare.
     last: Option<PadFrameEstimate>,
@@ -266,8 +315,12 @@ impl PadEstimator {
             zero_run: vec![0; n],
             dead: vec![false; n],
             weights: vec![0.0; n],
+            lit: Vec::with_capacity(n),
             lit_neighbours: vec![0; n],
+            any_dead: false,
             counting: Vec::with_capacity(n),
+            fresh: Vec::with_capacity(n),
+            trusted: Vec::with_capacity(n),
             last: None,
         }
     }
@@ -298,69 +351,56 @@ impl PadEstimator {
         let (rows, cols) = (self.layout.rows, self.layout.cols);
         let thr = self.cfg.pressure_threshold;
         let clean = |v: f64| if v.is_finite() && v > thr { v } else { 0.0 };
-        // Dead-taxel detection and repair.
-        for k in 0..n {
-            self.weights[k] = clean(p[k]);
+        // The cleaned readings, and the (usually few) lit taxels in order.
+        self.lit.clear();
+        for (k, (w, v)) in self.weights[..n].iter_mut().zip(&p[..n]).enumerate() {
+            *w = clean(*v);
+            if *w > 0.0 {
+                self.lit.push(k);
+            }
         }
+        // Dead-taxel detection and repair.
         if self.cfg.dead_after > 0 {
-            // Lit 4-neighbours per taxel, counted from the (few) lit taxels.
-            self.lit_neighbours.fill(0);
-            for i in 0..rows {
-                for j in 0..cols {
-                    let k = i * cols + j;
-                    if k >= n {
-                        break;
-                    }
-                    if self.weights[k] > 0.0 {
-                        let nb = &mut self.lit_neighbours;
-                        if i > 0 {
-                            nb[k - cols] += 1;
-                        }
-                        if i + 1 < rows && k + cols < n {
-                            nb[k + cols] += 1;
-                        }
-                        if j > 0 {
-                            nb[k - 1] += 1;
-                        }
-                        if j + 1 < cols && k + 1 < n {
-                            nb[k + 1] += 1;
-                        }
+            // Lit 4-neighbours per taxel, counted from the lit taxels.
+            let nb = &mut self.lit_neighbours;
+            nb.fill(0);
+            for &k in &self.lit {
+                for m in neighbours(k, rows, cols, n) {
+                    nb[m] += 1;
+                }
+            }
+            // A taxel reading exactly 0 amid at least 3 lit neighbours (so itself a lit
+            // taxel's neighbour) counts up; any other reading resets its count (the counts
+            // of dead taxels no longer matter). Every count but those of the last update's
+            // `counting` is already 0.
+            self.fresh.clear();
+            for &k in &self.lit {
+                for m in neighbours(k, rows, cols, n) {
+                    if nb[m] >= 3 && p[m] == 0.0 {
+                        self.fresh.push((m, self.zero_run[m] + 1));
+                        nb[m] = 0;
                     }
                 }
             }
-            // A taxel reading exactly 0 amid at least 3 lit neighbours counts up; any other
-            // reading resets its count (the counts of dead taxels no longer matter).
-            let mut any_dead = false;
-            let after = self.cfg.dead_after;
-            self.counting.clear();
-            for (k, (((run, dead), nb), v)) in self.zero_run[..n]
-                .iter_mut()
-                .zip(&mut self.dead[..n])
-                .zip(&self.lit_neighbours[..n])
-                .zip(&p[..n])
-                .enumerate()
-            {
-                *run = if *v == 0.0 && *nb >= 3 {
-                    self.counting.push(k);
-                    *run + 1
-                } else {
-                    0
-                };
-                *dead |= *run >= after;
-                any_dead |= *dead;
+            for &k in &self.counting {
+                self.zero_run[k] = 0;
             }
-            if any_dead {
+            self.counting.clear();
+            let after = self.cfg.dead_after;
+            for &(k, run) in &self.fresh {
+                self.zero_run[k] = run;
+                self.counting.push(k);
+                if run >= after && !self.dead[k] {
+                    self.dead[k] = true;
+                    self.any_dead = true;
+                }
+            }
+            if self.any_dead {
                 for k in 0..n {
                     if self.dead[k] {
-                        let (i, j) = (k / cols, k % cols);
                         let (mut s, mut c) = (0.0, 0);
-                        for (ok, m) in [
-                            (i > 0, k.wrapping_sub(cols)),
-                            (i + 1 < rows, k + cols),
-                            (j > 0, k.wrapping_sub(1)),
-                            (j + 1 < cols, k + 1),
-                        ] {
-                            if ok && m < n && !self.dead[m] {
+                        for m in neighbours(k, rows, cols, n) {
+                            if !self.dead[m] {
                                 s += self.weights[m];
                                 c += 1;
                             }
@@ -368,33 +408,33 @@ impl PadEstimator {
                         self.weights[k] = if c > 0 { s / c as f64 } else { 0.0 };
                     }
                 }
+                // The repair changed the lit set.
+                self.lit.clear();
+                self.lit.extend((0..n).filter(|&k| self.weights[k] > 0.0));
             }
         }
-        // One pass for the lit count, the force, its moment and (3-axis pads) the shear sum.
-        let (mut lit, mut f_n, mut moment, mut shear) =
-            (0, 0.0, Vector3::zeros(), Vector3::zeros());
+        // One pass over the lit taxels for their count, the force, its moment, the peak and
+        // (3-axis pads) the shear sum.
+        let (mut f_n, mut moment, mut shear, mut p0) =
+            (0.0, Vector3::zeros(), Vector3::zeros(), 0.0_f64);
         let shears = if self.three_axis {
             reading.shear()
         } else {
             &[]
         };
-        for (k, (w, t)) in self.weights[..n]
-            .iter()
-            .zip(&self.layout.taxels)
-            .enumerate()
-        {
-            if *w > 0.0 {
-                let wa = w * t.area;
-                lit += 1;
-                f_n += wa;
-                moment += t.position.coords * wa;
-                if let Some(s) = shears.get(k)
-                    && s.iter().all(|v| v.is_finite())
-                {
-                    shear += s * t.area;
-                }
+        for &k in &self.lit {
+            let (w, t) = (self.weights[k], &self.layout.taxels[k]);
+            let wa = w * t.area;
+            p0 = p0.max(w);
+            f_n += wa;
+            moment += t.position.coords * wa;
+            if let Some(s) = shears.get(k)
+                && s.iter().all(|v| v.is_finite())
+            {
+                shear += s * t.area;
             }
         }
+        let lit = self.lit.len();
         let cop = (f_n > 0.0).then(|| (f_n, Point3::from(moment / f_n)));
         let Some((f_n, cop_pad)) = cop else {
             self.in_contact = false;
@@ -436,7 +476,7 @@ impl PadEstimator {
             lit,
             slip: false,
             mu_seen: if self.in_contact && self.three_axis {
-                edge_friction(&self.weights[..n], shears)
+                edge_friction_with(&self.weights[..n], shears, p0, &self.lit, &mut self.trusted)
             } else {
                 None
             },
@@ -825,5 +865,374 @@ mod edge_friction_tests {
         // plateau spans every pressure and reads that ratio.
         let shear: Vec<_> = p.iter().map(|v| Vector3::new(0.3 * v, 0.0, 0.0)).collect();
         assert!((edge_friction(&p, &shear).unwrap() - 0.3).abs() < 1e-9);
+    }
+}
+
+#[cfg(test)]
+mod reference_tests {
+    //! The estimator against the one it replaced (a full scan of every taxel for the
+    //! dead-taxel counts, the force and the edge friction; `e6ea7af`..`7b824e1`), kept here
+    //! verbatim as the reference: the same estimates and dead taxels, bit for bit.
+    use super::*;
+    use crate::model::TaxelGrid;
+    use crate::tactile::TaxelLayout;
+    use nalgebra::{Translation3, UnitQuaternion};
+    use rand::{RngExt, SeedableRng};
+
+    fn old_edge_friction(pressure: &[f64], shear: &[Vector3<f64>]) -> Option<f64> {
+        let p0 = pressure.iter().copied().fold(0.0, f64::max);
+        if p0 <= 0.0 || shear.len() != pressure.len() {
+            return None;
+        }
+        let floor = EDGE_MIN_PRESSURE * p0;
+        let ratio = |k: usize| shear[k].norm() / pressure[k];
+        let trusted = || (0..pressure.len()).filter(|&k| pressure[k] >= floor);
+        let top = trusted().map(ratio).fold(0.0, f64::max);
+        if top <= 0.0 {
+            return None;
+        }
+        let (mut n, mut sum, mut lo, mut hi) = (0, 0.0, f64::INFINITY, 0.0_f64);
+        for k in trusted() {
+            let r = ratio(k);
+            if r >= (1.0 - EDGE_PLATEAU) * top {
+                n += 1;
+                sum += r;
+                lo = lo.min(pressure[k]);
+                hi = hi.max(pressure[k]);
+            }
+        }
+        (n >= 3 && hi >= EDGE_SPREAD * lo).then(|| sum / n as f64)
+    }
+
+    struct Old {
+        cfg: EstimatorConfig,
+        layout: TaxelLayout,
+        shape: PadShape,
+        three_axis: bool,
+        shear_stiffness: f64,
+        in_contact: bool,
+        c_rest: Option<Point3<f64>>,
+        zero_run: Vec<u32>,
+        dead: Vec<bool>,
+        weights: Vec<f64>,
+        lit_neighbours: Vec<u8>,
+    }
+
+    impl Old {
+        fn new(pad: &PadGeometry, cfg: &EstimatorConfig) -> Self {
+            let n = pad.layout.len();
+            Old {
+                cfg: cfg.clone(),
+                layout: pad.layout.clone(),
+                shape: pad.shape.clone(),
+                three_axis: pad.grid.three_axis,
+                shear_stiffness: pad.grid.shear_stiffness,
+                in_contact: false,
+                c_rest: None,
+                zero_run: vec![0; n],
+                dead: vec![false; n],
+                weights: vec![0.0; n],
+                lit_neighbours: vec![0; n],
+            }
+        }
+
+        fn dead_taxels(&self) -> Vec<usize> {
+            (0..self.dead.len()).filter(|k| self.dead[*k]).collect()
+        }
+
+        fn contact_flag(&self, f_n: f64) -> bool {
+            if self.in_contact {
+                f_n > self.cfg.contact_off
+            } else {
+                f_n >= self.cfg.contact_on
+            }
+        }
+
+        fn update(&mut self, reading: &Reading, pad_pose: &Isometry3<f64>) -> ContactEstimate {
+            let p = reading.pressure();
+            let n = self.layout.len().min(p.len());
+            let (rows, cols) = (self.layout.rows, self.layout.cols);
+            let thr = self.cfg.pressure_threshold;
+            let clean = |v: f64| if v.is_finite() && v > thr { v } else { 0.0 };
+            // Dead-taxel detection and repair.
+            for k in 0..n {
+                self.weights[k] = clean(p[k]);
+            }
+            if self.cfg.dead_after > 0 {
+                // Lit 4-neighbours per taxel, counted from the (few) lit taxels.
+                self.lit_neighbours.fill(0);
+                for i in 0..rows {
+                    for j in 0..cols {
+                        let k = i * cols + j;
+                        if k >= n {
+                            break;
+                        }
+                        if self.weights[k] > 0.0 {
+                            let nb = &mut self.lit_neighbours;
+                            if i > 0 {
+                                nb[k - cols] += 1;
+                            }
+                            if i + 1 < rows && k + cols < n {
+                                nb[k + cols] += 1;
+                            }
+                            if j > 0 {
+                                nb[k - 1] += 1;
+                            }
+                            if j + 1 < cols && k + 1 < n {
+                                nb[k + 1] += 1;
+                            }
+                        }
+                    }
+                }
+                // A taxel reading exactly 0 amid at least 3 lit neighbours counts up; any other
+                // reading resets its count (the counts of dead taxels no longer matter).
+                let mut any_dead = false;
+                let after = self.cfg.dead_after;
+                for (((run, dead), nb), v) in self.zero_run[..n]
+                    .iter_mut()
+                    .zip(&mut self.dead[..n])
+                    .zip(&self.lit_neighbours[..n])
+                    .zip(&p[..n])
+                {
+                    *run = if *v == 0.0 && *nb >= 3 { *run + 1 } else { 0 };
+                    *dead |= *run >= after;
+                    any_dead |= *dead;
+                }
+                if any_dead {
+                    for k in 0..n {
+                        if self.dead[k] {
+                            let (i, j) = (k / cols, k % cols);
+                            let (mut s, mut c) = (0.0, 0);
+                            for (ok, m) in [
+                                (i > 0, k.wrapping_sub(cols)),
+                                (i + 1 < rows, k + cols),
+                                (j > 0, k.wrapping_sub(1)),
+                                (j + 1 < cols, k + 1),
+                            ] {
+                                if ok && m < n && !self.dead[m] {
+                                    s += self.weights[m];
+                                    c += 1;
+                                }
+                            }
+                            self.weights[k] = if c > 0 { s / c as f64 } else { 0.0 };
+                        }
+                    }
+                }
+            }
+            // One pass for the lit count, the force, its moment and (3-axis pads) the shear sum.
+            let (mut lit, mut f_n, mut moment, mut shear) =
+                (0, 0.0, Vector3::zeros(), Vector3::zeros());
+            let shears = if self.three_axis {
+                reading.shear()
+            } else {
+                &[]
+            };
+            for (k, (w, t)) in self.weights[..n]
+                .iter()
+                .zip(&self.layout.taxels)
+                .enumerate()
+            {
+                if *w > 0.0 {
+                    let wa = w * t.area;
+                    lit += 1;
+                    f_n += wa;
+                    moment += t.position.coords * wa;
+                    if let Some(s) = shears.get(k)
+                        && s.iter().all(|v| v.is_finite())
+                    {
+                        shear += s * t.area;
+                    }
+                }
+            }
+            let cop = (f_n > 0.0).then(|| (f_n, Point3::from(moment / f_n)));
+            let Some((f_n, cop_pad)) = cop else {
+                self.in_contact = false;
+                self.c_rest = None;
+                let frame = PadFrameEstimate::Unloaded;
+                return frame.place(pad_pose);
+            };
+            self.in_contact = self.contact_flag(f_n);
+            let normal_pad = pad_normal(&self.shape, &cop_pad);
+            let proj = Matrix3::identity() - normal_pad * normal_pad.transpose();
+            let f_t_pad = if !self.in_contact {
+                self.c_rest = None;
+                Vector3::zeros()
+            } else if self.three_axis {
+                proj * shear
+            } else {
+                let rest = *self.c_rest.get_or_insert(cop_pad);
+                proj * ((cop_pad - rest) * self.shear_stiffness)
+            };
+            let ft = f_t_pad.norm();
+            let (gamma, h) = if self.in_contact {
+                (
+                    friction_margin(self.cfg.mu, f_n, ft),
+                    slip_indicator(self.cfg.mu, f_n, ft),
+                )
+            } else {
+                (0.0, -1.0)
+            };
+            let frame = PadFrameEstimate::Loaded(ContactEstimate {
+                in_contact: self.in_contact,
+                f_n,
+                cop: cop_pad,
+                cop_pad,
+                normal: normal_pad,
+                f_t: f_t_pad,
+                gamma,
+                h,
+                lit,
+                slip: false,
+                mu_seen: if self.in_contact && self.three_axis {
+                    old_edge_friction(&self.weights[..n], shears)
+                } else {
+                    None
+                },
+                ratio_upper: if self.in_contact && f_n > 0.0 {
+                    ft / f_n
+                } else {
+                    0.0
+                },
+            });
+            frame.place(pad_pose)
+        }
+    }
+
+    fn bits(e: &ContactEstimate) -> Vec<u64> {
+        let mut v = vec![
+            e.in_contact as u64,
+            e.lit as u64,
+            e.mu_seen.is_some() as u64,
+        ];
+        v.extend(
+            [
+                e.f_n,
+                e.gamma,
+                e.h,
+                e.ratio_upper,
+                e.mu_seen.unwrap_or(-7.0),
+            ]
+            .iter()
+            .chain(e.cop.coords.iter())
+            .chain(e.cop_pad.coords.iter())
+            .chain(e.normal.iter())
+            .chain(e.f_t.iter())
+            .map(|x| x.to_bits()),
+        );
+        v
+    }
+
+    /// Random sparse blobs on grids of several shapes, with taxels reading exactly 0 amid
+    /// lit ones (which die after `dead_after` readings), non-finite values, a threshold,
+    /// readings shorter than the grid, shear in and out of proportion to the pressure,
+    /// unloaded readings and tares.
+    #[test]
+    fn the_lit_taxel_estimator_matches_the_full_scan_bit_for_bit() {
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(16);
+        let (mut died, mut seen, mut loaded) = (0, 0, 0);
+        for case in 0..48 {
+            let (rows, cols) = [(8, 8), (4, 4), (3, 5), (6, 2), (1, 7)][case % 5];
+            let three_axis = case % 2 == 0;
+            let grid = TaxelGrid {
+                rows,
+                cols,
+                three_axis,
+                ..Default::default()
+            };
+            let shape = match case % 3 {
+                0 => PadShape::SphereCap {
+                    radius: 0.012,
+                    half_angle: 0.6,
+                },
+                1 => PadShape::Flat {
+                    size: [0.01, 0.012],
+                },
+                _ => PadShape::CylinderPatch {
+                    radius: 0.01,
+                    length: 0.02,
+                    half_angle: 0.7,
+                },
+            };
+            let pad = PadGeometry::standalone("p", shape, grid);
+            let cfg = EstimatorConfig {
+                dead_after: [0, 3, 25][case % 3],
+                pressure_threshold: if case % 4 == 3 { 500.0 } else { 0.0 },
+                ..Default::default()
+            };
+            let (mut new, mut old) = (PadEstimator::new(&pad, &cfg), Old::new(&pad, &cfg));
+            let full = rows * cols;
+            let len = if case % 7 == 6 { full - 2 } else { full };
+            // A blob that wanders about a centre, with a taxel there and one anywhere that
+            // read 0 whatever the load (dead in the hardware).
+            let (ci0, cj0) = (rng.random_range(0..rows), rng.random_range(0..cols));
+            let holes = [ci0 * cols + cj0, rng.random_range(0..full)];
+            for step in 0..60 {
+                let mut p = vec![0.0; len];
+                let mut t = vec![Vector3::zeros(); if three_axis { len } else { 0 }];
+                if step % 11 != 5 {
+                    let (ci, cj) = if step % 4 == 0 {
+                        (
+                            rng.random_range(0.0..rows as f64),
+                            rng.random_range(0.0..cols as f64),
+                        )
+                    } else {
+                        (
+                            ci0 as f64 + rng.random_range(-0.3..0.3),
+                            cj0 as f64 + rng.random_range(-0.3..0.3),
+                        )
+                    };
+                    let (r2, load) = (rng.random_range(0.5..6.0), rng.random_range(0.0..5e4));
+                    let ratio = rng.random_range(0.0..1.2);
+                    for k in 0..len {
+                        let (i, j) = ((k / cols) as f64, (k % cols) as f64);
+                        let d2 = (i - ci).powi(2) + (j - cj).powi(2);
+                        p[k] = (load * (1.0 - d2 / r2)).max(0.0);
+                        if three_axis {
+                            let s = if step % 3 == 0 {
+                                ratio
+                            } else {
+                                ratio * d2 / r2
+                            };
+                            t[k] = Vector3::new(s * p[k], -0.3 * s * p[k], 0.0);
+                        }
+                    }
+                    for &h in &holes {
+                        if h < len {
+                            p[h] = 0.0;
+                        }
+                    }
+                    if step % 13 == 7 {
+                        let k = rng.random_range(0..len);
+                        p[k] = [f64::NAN, f64::INFINITY, -3.0][step % 3];
+                        if three_axis {
+                            t[k].x = [f64::NAN, 1.0, f64::INFINITY][step % 3];
+                        }
+                    }
+                }
+                if step == 40 {
+                    new.tare();
+                    old.c_rest = None;
+                }
+                let reading = Reading::from_recorded(p, t);
+                let pose = Isometry3::from_parts(
+                    Translation3::new(0.01 * step as f64, -0.002, 0.05),
+                    UnitQuaternion::from_euler_angles(0.01 * step as f64, 0.3, -0.2),
+                );
+                let (a, b) = (new.update(&reading, &pose), old.update(&reading, &pose));
+                assert_eq!(bits(&a), bits(&b), "case {case}, step {step}");
+                assert_eq!(
+                    new.dead_taxels(),
+                    old.dead_taxels(),
+                    "case {case}, step {step}"
+                );
+                seen += a.mu_seen.is_some() as usize;
+                loaded += (a.f_n > 0.0) as usize;
+            }
+            died += new.dead_taxels().len();
+        }
+        // What the cases exercised: dead taxels found and repaired, edge friction seen.
+        assert!(died >= 6, "{died} dead");
+        assert!(seen >= 100, "{seen} edge readings");
+        assert!(loaded >= 2000, "{loaded} loaded");
     }
 }
