@@ -152,6 +152,8 @@ pub struct PadSensor {
     rng: PadRng,
     gains: Vec<f64>,
     faults: Vec<Fault>,
+    /// Whether any taxel has a fault.
+    any_fault: bool,
     /// Per channel-major value: [pressure..., shear x..., shear y..., shear z...].
     lagged: Vec<f64>,
     bias: Vec<f64>,
@@ -165,6 +167,13 @@ pub struct PadSensor {
     /// The output changed other than by a sample (a new latency): the next
     /// [`Self::step_kept`] writes it.
     reemit: bool,
+    /// The last true map a pass-through step copied ([`Self::passes_through`]); the ring's
+    /// newest frame is built from it only when needed (`ring_stale`, a new latency).
+    last_truth: PadMap,
+    /// The ring's newest frame has not been written since the last pass-through step.
+    ring_stale: bool,
+    /// Never pass through (a test's handle on the full model's path).
+    full_model_only: bool,
 }
 
 /// What one [`PadSensor::step_kept`] did.
@@ -213,6 +222,7 @@ impl PadSensor {
             channels,
             rng,
             gains,
+            any_fault: faults.iter().any(|f| *f != Fault::None),
             faults,
             lagged: vec![0.0; m],
             bias: vec![0.0; m],
@@ -223,7 +233,64 @@ impl PadSensor {
             samples: 0,
             started: false,
             reemit: true,
+            last_truth: PadMap::zeros(n, three_axis),
+            ring_stale: false,
+            full_model_only: false,
         }
+    }
+
+    /// Whether this sensor, as it is now, reports the true map unchanged at every physics
+    /// step: no lag, sampling at the physics rate without latency, no gain, crosstalk,
+    /// drift, noise, faults or quantization (the `ideal` preset). Its steps are then plain
+    /// copies, the same bits as the full model gives (which only copies in that case).
+    fn passes_through(&self) -> bool {
+        let m = &self.model;
+        // Each figure at or below 0 switches its stage off in `advance` (a NaN takes the
+        // full path, which treats it the same).
+        !self.full_model_only
+            && m.lag_tau <= 0.0
+            && m.rate_divisor == 1
+            && self.ring.len() == 1
+            && m.gain_std <= 0.0
+            && m.crosstalk <= 0.0
+            && m.drift_std <= 0.0
+            && m.noise_std <= 0.0
+            && m.adc_bits.is_none()
+            && !self.any_fault
+    }
+
+    /// A pass-through step ([`Self::passes_through`]): the reading is the true map.
+    fn pass_through(&mut self, truth: &PadMap, out: &mut Reading) {
+        let n = self.len();
+        self.started = true;
+        self.steps += 1;
+        self.samples += 1;
+        self.last_truth.pressure[..n].copy_from_slice(&truth.pressure[..n]);
+        out.map.pressure[..n].copy_from_slice(&truth.pressure[..n]);
+        if self.channels == 4 {
+            self.last_truth.shear[..n].copy_from_slice(&truth.shear[..n]);
+            let s = out.map.shear.len();
+            out.map.shear.copy_from_slice(&truth.shear[..s]);
+        }
+        self.ring_stale = true;
+    }
+
+    /// Writes the ring's newest frame from the last pass-through step's map, if it is stale.
+    fn refresh_ring(&mut self) {
+        if !self.ring_stale {
+            return;
+        }
+        let n = self.len();
+        let frame = &mut self.ring[self.head];
+        frame[..n].copy_from_slice(&self.last_truth.pressure[..n]);
+        if self.channels == 4 {
+            for (k, s) in self.last_truth.shear[..n].iter().enumerate() {
+                for c in 0..3 {
+                    frame[(c + 1) * n + k] = s[c];
+                }
+            }
+        }
+        self.ring_stale = false;
     }
 
     /// Number of taxels.
@@ -248,6 +315,7 @@ impl PadSensor {
         for &k in taxels {
             if k < self.faults.len() {
                 self.faults[k] = Fault::Dead;
+                self.any_fault = true;
             }
         }
     }
@@ -255,6 +323,7 @@ impl PadSensor {
     /// Changes the latency from now on, samples (at most 10000): the delay line is refilled
     /// with the newest sample, so the output holds until the new delay has elapsed.
     pub fn set_latency(&mut self, latency: usize) {
+        self.refresh_ring();
         let latency = latency.min(10_000);
         let newest = self.ring[self.head].clone();
         self.ring = vec![newest; latency + 1];
@@ -271,6 +340,10 @@ impl PadSensor {
     /// Advances one physics step of length `dt` with the true map; writes the reading into
     /// `out` and returns whether a new sample was taken this step.
     pub fn step(&mut self, truth: &PadMap, dt: f64, out: &mut Reading) -> bool {
+        if self.passes_through() {
+            self.pass_through(truth, out);
+            return true;
+        }
         let sampled = self.advance(truth, dt);
         self.emit(out);
         sampled
@@ -280,6 +353,14 @@ impl PadSensor {
     /// changes only when a sample is taken (or the latency changed), so only then is it
     /// written. Returns whether a sample was taken and whether `out` was written.
     pub(crate) fn step_kept(&mut self, truth: &PadMap, dt: f64, out: &mut Reading) -> KeptStep {
+        if self.passes_through() {
+            self.pass_through(truth, out);
+            self.reemit = false;
+            return KeptStep {
+                sampled: true,
+                written: true,
+            };
+        }
         let sampled = self.advance(truth, dt);
         let written = sampled || self.reemit;
         if written {
@@ -324,7 +405,7 @@ impl PadSensor {
         let noise = (m.noise_std > 0.0).then(|| Normal::new(0.0, m.noise_std).expect("finite"));
         let drift = (m.drift_std > 0.0)
             .then(|| Normal::new(0.0, m.drift_std * dt_sample.sqrt()).expect("finite"));
-        let any_fault = self.faults.iter().any(|f| *f != Fault::None);
+        let any_fault = self.any_fault;
         // The new sample is built in place in the ring slot it goes to (latency: the ring
         // holds `latency + 1` samples and the oldest is emitted).
         self.head = (self.head + 1) % self.ring.len();
@@ -495,5 +576,84 @@ mod tests {
         }
         // The readings did move: the comparison is not between two constant outputs.
         assert!(changed > 30, "{changed} changes");
+    }
+
+    fn bits(r: &Reading) -> Vec<u64> {
+        let mut v: Vec<u64> = r.pressure().iter().map(|x| x.to_bits()).collect();
+        v.extend(r.shear().iter().flat_map(|s| s.iter().map(|x| x.to_bits())));
+        v
+    }
+
+    /// An ideal sensor passes the true map through as copies; the same readings, bit for
+    /// bit, as the full model's path (lag filter, latency ring, channel passes), through
+    /// non-finite values and signed zeros, and after the mid-trial changes that end the
+    /// pass-through: a latency (the ring's newest frame rebuilt from the last copied map),
+    /// a noise burst and dead taxels.
+    #[test]
+    fn an_ideal_sensor_passes_the_map_through_as_the_full_model_would() {
+        for three_axis in [true, false] {
+            let model = SensorModel::default();
+            let (rows, cols, n) = (3, 5, 15);
+            let mut fast = PadSensor::new(&model, rows, cols, three_axis, 4);
+            let mut full = PadSensor::new(&model, rows, cols, three_axis, 4);
+            full.full_model_only = true;
+            let (mut a, mut b) = (Reading::zeros(n, three_axis), Reading::zeros(n, three_axis));
+            let (mut c, mut d) = (Reading::zeros(n, three_axis), Reading::zeros(n, three_axis));
+            let (mut fast_every, mut full_every) = (fast.clone(), full.clone());
+            let mut truth = PadMap::zeros(n, three_axis);
+            let mut passed = 0;
+            for i in 0..300 {
+                for k in 0..n {
+                    let x = (i as f64 * 0.07 + k as f64 * 1.3).sin();
+                    truth.pressure[k] = match (i + k) % 17 {
+                        0 => f64::NAN,
+                        1 => -0.0,
+                        2 => f64::INFINITY,
+                        _ => 1000.0 * x,
+                    };
+                    if three_axis {
+                        truth.shear[k] = Vector3::new(100.0 * x, -0.0, f64::NAN * x);
+                    }
+                }
+                match i {
+                    100 => {
+                        for s in [&mut fast, &mut full, &mut fast_every, &mut full_every] {
+                            s.set_latency(3);
+                        }
+                    }
+                    150 => {
+                        for s in [&mut fast, &mut full, &mut fast_every, &mut full_every] {
+                            s.set_latency(0);
+                        }
+                    }
+                    200 => {
+                        for s in [&mut fast, &mut full, &mut fast_every, &mut full_every] {
+                            s.set_noise_std(30.0);
+                        }
+                    }
+                    250 => {
+                        for s in [&mut fast, &mut full, &mut fast_every, &mut full_every] {
+                            s.set_noise_std(0.0);
+                            s.kill_taxels(&[2, 7]);
+                        }
+                    }
+                    _ => {}
+                }
+                passed += fast.passes_through() as usize;
+                let (x, y) = (
+                    fast.step_kept(&truth, 0.001, &mut a),
+                    full.step_kept(&truth, 0.001, &mut b),
+                );
+                assert_eq!(x, y, "three_axis {three_axis}, step {i}");
+                assert_eq!(bits(&a), bits(&b), "three_axis {three_axis}, step {i}");
+                assert_eq!(
+                    fast_every.step(&truth, 0.001, &mut c),
+                    full_every.step(&truth, 0.001, &mut d)
+                );
+                assert_eq!(bits(&c), bits(&d), "three_axis {three_axis}, step {i}");
+            }
+            // Steps 0-99 and 150-199 passed through; the rest ran the full model.
+            assert_eq!(passed, 150);
+        }
     }
 }
