@@ -350,11 +350,18 @@ impl PadEstimator {
         let n = self.layout.len().min(p.len());
         let (rows, cols) = (self.layout.rows, self.layout.cols);
         let thr = self.cfg.pressure_threshold;
-        let clean = |v: f64| if v.is_finite() && v > thr { v } else { 0.0 };
-        // The cleaned readings, and the (usually few) lit taxels in order.
+        // The cleaned readings (finite and above the threshold, else 0; `v < ∞` with
+        // `v > thr` is `v.is_finite() && v > thr` for every `thr`, in a loop that
+        // vectorises), then the (usually few) lit taxels in order.
+        for (w, v) in self.weights[..n].iter_mut().zip(&p[..n]) {
+            *w = if *v > thr && *v < f64::INFINITY {
+                *v
+            } else {
+                0.0
+            };
+        }
         self.lit.clear();
-        for (k, (w, v)) in self.weights[..n].iter_mut().zip(&p[..n]).enumerate() {
-            *w = clean(*v);
+        for (k, w) in self.weights[..n].iter().enumerate() {
             if *w > 0.0 {
                 self.lit.push(k);
             }
