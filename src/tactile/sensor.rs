@@ -594,12 +594,12 @@ mod tests {
         for three_axis in [true, false] {
             let model = SensorModel::default();
             let (rows, cols, n) = (3, 5, 15);
-            let mut fast = PadSensor::new(&model, rows, cols, three_axis, 4);
-            let mut full = PadSensor::new(&model, rows, cols, three_axis, 4);
+            // Pass-through and full model, each stepped with `step_kept` and with `step`.
+            let fast = PadSensor::new(&model, rows, cols, three_axis, 4);
+            let mut full = fast.clone();
             full.full_model_only = true;
-            let (mut a, mut b) = (Reading::zeros(n, three_axis), Reading::zeros(n, three_axis));
-            let (mut c, mut d) = (Reading::zeros(n, three_axis), Reading::zeros(n, three_axis));
-            let (mut fast_every, mut full_every) = (fast.clone(), full.clone());
+            let mut s = [fast.clone(), full.clone(), fast, full];
+            let mut r: [Reading; 4] = std::array::from_fn(|_| Reading::zeros(n, three_axis));
             let mut truth = PadMap::zeros(n, three_axis);
             let mut passed = 0;
             for i in 0..300 {
@@ -615,42 +615,31 @@ mod tests {
                         truth.shear[k] = Vector3::new(100.0 * x, -0.0, f64::NAN * x);
                     }
                 }
-                match i {
-                    100 => {
-                        for s in [&mut fast, &mut full, &mut fast_every, &mut full_every] {
-                            s.set_latency(3);
+                // A latency set and taken back, a noise burst, then dead taxels.
+                for x in &mut s {
+                    match i {
+                        100 => x.set_latency(3),
+                        150 => x.set_latency(0),
+                        200 => x.set_noise_std(30.0),
+                        250 => {
+                            x.set_noise_std(0.0);
+                            x.kill_taxels(&[2, 7]);
                         }
+                        _ => {}
                     }
-                    150 => {
-                        for s in [&mut fast, &mut full, &mut fast_every, &mut full_every] {
-                            s.set_latency(0);
-                        }
-                    }
-                    200 => {
-                        for s in [&mut fast, &mut full, &mut fast_every, &mut full_every] {
-                            s.set_noise_std(30.0);
-                        }
-                    }
-                    250 => {
-                        for s in [&mut fast, &mut full, &mut fast_every, &mut full_every] {
-                            s.set_noise_std(0.0);
-                            s.kill_taxels(&[2, 7]);
-                        }
-                    }
-                    _ => {}
                 }
-                passed += fast.passes_through() as usize;
-                let (x, y) = (
-                    fast.step_kept(&truth, 0.001, &mut a),
-                    full.step_kept(&truth, 0.001, &mut b),
-                );
-                assert_eq!(x, y, "three_axis {three_axis}, step {i}");
-                assert_eq!(bits(&a), bits(&b), "three_axis {three_axis}, step {i}");
-                assert_eq!(
-                    fast_every.step(&truth, 0.001, &mut c),
-                    full_every.step(&truth, 0.001, &mut d)
-                );
-                assert_eq!(bits(&c), bits(&d), "three_axis {three_axis}, step {i}");
+                passed += s[0].passes_through() as usize;
+                let [k0, k1] = [0, 1].map(|j| s[j].step_kept(&truth, 0.001, &mut r[j]));
+                assert_eq!(k0, k1, "three_axis {three_axis}, step {i}");
+                let [e2, e3] = [2, 3].map(|j| s[j].step(&truth, 0.001, &mut r[j]));
+                assert_eq!(e2, e3, "three_axis {three_axis}, step {i}");
+                for (p, q) in [(0, 1), (2, 3)] {
+                    assert_eq!(
+                        bits(&r[p]),
+                        bits(&r[q]),
+                        "three_axis {three_axis}, step {i}"
+                    );
+                }
             }
             // Steps 0-99 and 150-199 passed through; the rest ran the full model.
             assert_eq!(passed, 150);
