@@ -260,7 +260,7 @@ pub struct PadEstimator {
     /// Whether any taxel is believed dead.
     any_dead: bool,
     /// The taxels whose zero count the last full update advanced (read exactly 0 amid at
-    /// least 3 lit neighbours), in order; every other taxel's count is 0.
+    /// least 3 lit neighbours), in the order found; every other taxel's count is 0.
     counting: Vec<usize>,
     /// Scratch: the taxels this update counts up, with their new counts.
     fresh: Vec<(usize, u32)>,
