@@ -172,7 +172,8 @@ pub struct PadSensor {
     last_truth: PadMap,
     /// The ring's newest frame has not been written since the last pass-through step.
     ring_stale: bool,
-    /// Never pass through (a test's handle on the full model's path).
+    /// Never pass through (a test's handle on the full model's path; not in other builds).
+    #[cfg(test)]
     full_model_only: bool,
 }
 
@@ -235,6 +236,7 @@ impl PadSensor {
             reemit: true,
             last_truth: PadMap::zeros(n, three_axis),
             ring_stale: false,
+            #[cfg(test)]
             full_model_only: false,
         }
     }
@@ -244,11 +246,14 @@ impl PadSensor {
     /// drift, noise, faults or quantization (the `ideal` preset). Its steps are then plain
     /// copies, the same bits as the full model gives (which only copies in that case).
     fn passes_through(&self) -> bool {
+        #[cfg(test)]
+        if self.full_model_only {
+            return false;
+        }
         let m = &self.model;
         // Each figure at or below 0 switches its stage off in `advance` (a NaN takes the
         // full path, which treats it the same).
-        !self.full_model_only
-            && m.lag_tau <= 0.0
+        m.lag_tau <= 0.0
             && m.rate_divisor == 1
             && self.ring.len() == 1
             && m.gain_std <= 0.0
