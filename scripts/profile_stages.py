@@ -3,8 +3,8 @@
 
 Records the command with `perf record` (sampling, no call graphs), groups the samples by
 symbol into Rapier's stages, our own stages and the rest, and prints one share per stage
-(percent of all samples). Needs Linux `perf`; the binary keeps its symbols (the release
-profile has `debug = 1`).
+(percent of all samples). Needs Linux `perf`; the release binary keeps its symbols (Cargo
+strips only the debug info), which is all a by-symbol grouping needs.
 
     python3 scripts/profile_stages.py [--bin target/release/tactile-grasp] [--runs 5] \\
         -- scenario scenarios/slip.toml --out /tmp/prof
