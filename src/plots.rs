@@ -69,11 +69,13 @@ fn rasterise(svg: &str) -> Result<resvg::tiny_skia::Pixmap, PlotError> {
 /// loses nothing and saves tiny-skia's demultiplying copy and a quarter of the bytes to
 /// filter and compress.
 fn encode_rgb_png(pixmap: &resvg::tiny_skia::Pixmap) -> Result<Vec<u8>, PlotError> {
-    let rgb: Vec<u8> = pixmap
-        .data()
-        .chunks_exact(4)
-        .flat_map(|p| [p[0], p[1], p[2]])
-        .collect();
+    // Pixel by pixel into a buffer of the final size: a `flat_map` over the pixels'
+    // arrays compiled to about 16 instructions a pixel, most of the PNG's own cost.
+    let rgba = pixmap.data();
+    let mut rgb = vec![0u8; rgba.len() / 4 * 3];
+    for (out, p) in rgb.chunks_exact_mut(3).zip(rgba.chunks_exact(4)) {
+        out.copy_from_slice(&p[..3]);
+    }
     let mut bytes = Vec::new();
     let mut encoder = png::Encoder::new(&mut bytes, pixmap.width(), pixmap.height());
     encoder.set_color(png::ColorType::Rgb);
@@ -122,6 +124,37 @@ fn crisp_grid(svg: &str) -> String {
 
 /// A named line: label, colour, thin (a reference line), points.
 type Series = (String, RGBColor, bool, Vec<(f64, f64)>);
+
+/// The points of a line whose pixel path (`to_px` of each point) is the same as that of
+/// all of `points`: a point is left out where its pixel repeats the last one kept, or where
+/// the last one kept lies on the straight run from its predecessor to it (then that one is
+/// left out). A series sampled at 1 kHz puts two or three samples on each pixel column and
+/// holds flat for long stretches, so most points only add zero-length or straight-through
+/// segments: a stroke with miter joins draws those the same, and each costs formatting,
+/// parsing and stroking.
+fn same_path_in_pixels<P: Copy>(
+    points: impl IntoIterator<Item = P>,
+    to_px: impl Fn(&P) -> (i32, i32),
+) -> Vec<P> {
+    let mut kept: Vec<(P, (i32, i32))> = Vec::new();
+    for p in points {
+        let q = to_px(&p);
+        if kept.last().is_some_and(|&(_, last)| last == q) {
+            continue;
+        }
+        if let [.., (_, a), (_, b)] = kept[..] {
+            let (u, v) = (
+                (i64::from(b.0 - a.0), i64::from(b.1 - a.1)),
+                (i64::from(q.0 - b.0), i64::from(q.1 - b.1)),
+            );
+            if u.0 * v.1 == u.1 * v.0 && u.0 * v.0 + u.1 * v.1 > 0 {
+                kept.pop();
+            }
+        }
+        kept.push((p, q));
+    }
+    kept.into_iter().map(|(p, _)| p).collect()
+}
 
 /// A time-series plot: one line per series, vertical markers at `marks`.
 fn series_plot(
@@ -185,11 +218,10 @@ fn series_plot(
                 color.stroke_width(2)
             };
             let c = *color;
+            let finite = pts.iter().copied().filter(|p| p.1.is_finite());
+            let kept = same_path_in_pixels(finite, |p| chart.backend_coord(p));
             chart
-                .draw_series(LineSeries::new(
-                    pts.iter().copied().filter(|p| p.1.is_finite()),
-                    style,
-                ))
+                .draw_series(LineSeries::new(kept, style))
                 .map_err(draw)?
                 .label(name.clone())
                 .legend(move |(x, y)| {
@@ -302,57 +334,68 @@ fn taxel_maps(
     pad_names: &[String],
     marks: &[f64],
 ) -> Result<(), PlotError> {
-    let (pads, per) = o.taxel_shape;
-    let ticks = o.ticks.len();
-    if ticks == 0 || pads == 0 {
+    let Some(fig) = TaxelFigure::of(o, pad_names, marks) else {
         return Ok(());
-    }
-    let tick_at = |t: f64| {
-        o.ticks
-            .iter()
-            .position(|r| r.time >= t)
-            .unwrap_or(ticks - 1)
     };
-    let mut moments: Vec<(String, usize)> = vec![("start".into(), 0)];
-    for &m in marks.iter().take(3) {
-        moments.push((format!("t = {:.2} s", m + 0.05), tick_at(m + 0.05)));
-    }
-    moments.push(("end".into(), ticks - 1));
-    let frame = |k: usize, p: usize| &o.taxels[(k * pads + p) * per..(k * pads + p + 1) * per];
-    let vmax = moments
-        .iter()
-        .flat_map(|(_, k)| (0..pads).flat_map(move |p| frame(*k, p).iter().copied()))
-        .filter(|v| v.is_finite())
-        .fold(1.0f32, f32::max);
-    let cell = 150u32;
-    let (w, h) = (
-        110 + cell * pads as u32 + 20,
-        60 + cell * moments.len() as u32 + 40,
-    );
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
-        root.fill(&WHITE).map_err(draw)?;
+    let mut pixmap = rasterise(&fig.svg(false)?)?;
+    fig.paint_squares(&mut pixmap);
+    Ok(std::fs::write(
+        dir.join("taxels.png"),
+        encode_rgb_png(&pixmap)?,
+    )?)
+}
+
+/// The taxel figure's layout, in pixels: its size, its labels (text, left and baseline
+/// anchor, font size) and one square per taxel (left, top, side, colour).
+struct TaxelFigure {
+    size: (u32, u32),
+    labels: Vec<(String, (i32, i32), u32)>,
+    squares: Vec<(i32, i32, i32, [u8; 3])>,
+}
+
+impl TaxelFigure {
+    fn of(o: &TrialOutcome, pad_names: &[String], marks: &[f64]) -> Option<Self> {
+        let (pads, per) = o.taxel_shape;
+        let ticks = o.ticks.len();
+        if ticks == 0 || pads == 0 {
+            return None;
+        }
+        let tick_at = |t: f64| {
+            o.ticks
+                .iter()
+                .position(|r| r.time >= t)
+                .unwrap_or(ticks - 1)
+        };
+        let mut moments: Vec<(String, usize)> = vec![("start".into(), 0)];
+        for &m in marks.iter().take(3) {
+            moments.push((format!("t = {:.2} s", m + 0.05), tick_at(m + 0.05)));
+        }
+        moments.push(("end".into(), ticks - 1));
+        let frame = |k: usize, p: usize| &o.taxels[(k * pads + p) * per..(k * pads + p + 1) * per];
+        let vmax = moments
+            .iter()
+            .flat_map(|(_, k)| (0..pads).flat_map(move |p| frame(*k, p).iter().copied()))
+            .filter(|v| v.is_finite())
+            .fold(1.0f32, f32::max);
+        let cell = 150u32;
+        let size = (
+            110 + cell * pads as u32 + 20,
+            60 + cell * moments.len() as u32 + 40,
+        );
         let title = format!(
             "Taxel pressure, {} (scale 0 – {:.0} kPa)",
             o.controller,
             vmax / 1000.0
         );
-        root.draw(&Text::new(title, (10, 10), ("sans-serif", 18)))
-            .map_err(draw)?;
+        let mut labels = vec![(title, (10, 10), 18)];
         for (pi, name) in pad_names.iter().enumerate() {
             let x = 110 + cell as i32 * pi as i32;
-            root.draw(&Text::new(name.clone(), (x + 10, 38), ("sans-serif", 15)))
-                .map_err(draw)?;
+            labels.push((name.clone(), (x + 10, 38), 15));
         }
+        let mut squares = Vec::new();
         for (mi, (label, k)) in moments.iter().enumerate() {
             let y = 60 + cell as i32 * mi as i32;
-            root.draw(&Text::new(
-                label.clone(),
-                (8, y + cell as i32 / 2),
-                ("sans-serif", 14),
-            ))
-            .map_err(draw)?;
+            labels.push((label.clone(), (8, y + cell as i32 / 2), 14));
             for p in 0..pads {
                 let (rows, cols) = o.taxel_grids.get(p).copied().unwrap_or((1, per));
                 let x = 110 + cell as i32 * p as i32;
@@ -362,24 +405,65 @@ fn taxel_maps(
                     for j in 0..cols {
                         let v = f.get(i * cols + j).copied().unwrap_or(f32::NAN);
                         let c = if v.is_finite() {
-                            let [r, g, b] = pressure_rgb((v / vmax) as f64);
-                            RGBColor(r, g, b)
+                            pressure_rgb((v / vmax) as f64)
                         } else {
-                            RGBColor(150, 150, 150)
+                            [150, 150, 150]
                         };
-                        let (x0, y0) = (x + j as i32 * side, y + i as i32 * side);
-                        root.draw(&Rectangle::new(
-                            [(x0, y0), (x0 + side - 1, y0 + side - 1)],
-                            c.filled(),
-                        ))
-                        .map_err(draw)?;
+                        squares.push((x + j as i32 * side, y + i as i32 * side, side, c));
                     }
                 }
             }
         }
-        root.present().map_err(draw)?;
+        Some(Self {
+            size,
+            labels,
+            squares,
+        })
     }
-    png(&svg, &dir.join("taxels.png"))
+
+    /// The figure as plotters draws it: the labels, and the squares too when `squares`.
+    fn svg(&self, squares: bool) -> Result<String, PlotError> {
+        let mut svg = String::new();
+        {
+            let root = SVGBackend::with_string(&mut svg, self.size).into_drawing_area();
+            root.fill(&WHITE).map_err(draw)?;
+            for (text, at, size) in &self.labels {
+                root.draw(&Text::new(text.clone(), *at, ("sans-serif", *size)))
+                    .map_err(draw)?;
+            }
+            if squares {
+                for &(x0, y0, side, [r, g, b]) in &self.squares {
+                    root.draw(&Rectangle::new(
+                        [(x0, y0), (x0 + side - 1, y0 + side - 1)],
+                        RGBColor(r, g, b).filled(),
+                    ))
+                    .map_err(draw)?;
+                }
+            }
+            root.present().map_err(draw)?;
+        }
+        Ok(crisp_grid(&without_element_opacity(&svg)))
+    }
+
+    /// Paints the squares onto `pixmap` as the SVG's crisp rectangles rasterise: a
+    /// `Rectangle` from `(x0, y0)` to `(x0 + side − 1, y0 + side − 1)` is an SVG rectangle
+    /// `side − 1` wide, whose pixels are the `side − 1` columns and rows from its corner.
+    /// Drawing 1,280 opaque squares this way costs a fraction of parsing and filling them
+    /// as paths; none overlaps a label.
+    fn paint_squares(&self, pixmap: &mut resvg::tiny_skia::Pixmap) {
+        let (w, h) = (pixmap.width() as i32, pixmap.height() as i32);
+        let data = pixmap.data_mut();
+        for &(x0, y0, side, [r, g, b]) in &self.squares {
+            let (xa, xb) = (x0.max(0), (x0 + side - 1).min(w));
+            for y in y0.max(0)..(y0 + side - 1).min(h) {
+                let row =
+                    &mut data[((y * w + xa) * 4) as usize..((y * w + xb.max(xa)) * 4) as usize];
+                for px in row.chunks_exact_mut(4) {
+                    px.copy_from_slice(&[r, g, b, 255]);
+                }
+            }
+        }
+    }
 }
 
 /// A robustness curve: per controller `(name, points)`, each point `(x, rate, ci_lo,
@@ -496,6 +580,140 @@ mod tests {
             rgb.chunks_exact(3)
                 .any(|p| p[0] > 31 && p[0] < 200 && p[2] > 180)
         );
+    }
+
+    /// A 1 kHz-like series on a 900-pixel plot: 2000 samples of a slow wave with flat
+    /// stretches, a step and a little noise, in pixels as plotters maps them.
+    fn sampled_pixels() -> Vec<(i32, i32)> {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        (0..2000)
+            .map(|i| {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                let t = i as f64 / 2000.0;
+                let noise = (state % 1000) as f64 / 1000.0 - 0.5;
+                let y = if t < 0.3 {
+                    200.0
+                } else if t < 0.31 {
+                    200.0 - 9000.0 * (t - 0.3)
+                } else {
+                    110.0 + 60.0 * (9.0 * t).sin() + if t > 0.7 { 2.0 * noise } else { 0.0 }
+                };
+                (60 + (t * 816.0).round() as i32, y.round() as i32)
+            })
+            .collect()
+    }
+
+    fn polyline_svg(points: &[(i32, i32)], width: u32, opacity: f64) -> String {
+        let pts: String = points.iter().map(|(x, y)| format!("{x},{y} ")).collect();
+        format!(
+            r##"<svg width="900" height="300" viewBox="0 0 900 300" xmlns="http://www.w3.org/2000/svg">
+<polyline fill="none" stroke-opacity="{opacity}" stroke="#1F77B4" stroke-width="{width}" points="{pts}"/>
+</svg>"##
+        )
+    }
+
+    #[test]
+    fn the_reduced_line_keeps_the_pixel_path_and_its_corners() {
+        let full = sampled_pixels();
+        let kept = same_path_in_pixels(full.iter().copied(), |p| *p);
+        assert!(
+            kept.len() * 2 < full.len(),
+            "{} of {}",
+            kept.len(),
+            full.len()
+        );
+        assert_eq!(
+            (kept[0], kept[kept.len() - 1]),
+            (full[0], full[full.len() - 1])
+        );
+        // The kept points are a subsequence of the samples, and every sample lies on the
+        // kept segment that spans its place in the sequence (exact integer collinearity).
+        let on = |a: (i32, i32), b: (i32, i32), p: (i32, i32)| {
+            let cross =
+                (b.0 - a.0) as i64 * (p.1 - a.1) as i64 - (b.1 - a.1) as i64 * (p.0 - a.0) as i64;
+            let dot =
+                (p.0 - a.0) as i64 * (b.0 - p.0) as i64 + (p.1 - a.1) as i64 * (b.1 - p.1) as i64;
+            cross == 0 && dot >= 0
+        };
+        let mut seg = 0;
+        for &p in &full {
+            while !on(kept[seg], kept[(seg + 1).min(kept.len() - 1)], p) {
+                seg += 1;
+                assert!(seg < kept.len(), "sample {p:?} is off the kept path");
+            }
+        }
+        // A corner is never dropped: an L-shaped path keeps its three ends.
+        let l = [(0, 0), (1, 0), (2, 0), (2, 0), (2, 1), (2, 2)];
+        assert_eq!(same_path_in_pixels(l, |p| *p), vec![(0, 0), (2, 0), (2, 2)]);
+        // Nor is a reversal: going back along the same line is a different path.
+        let back = [(0, 0), (3, 0), (1, 0)];
+        assert_eq!(same_path_in_pixels(back, |p| *p), back.to_vec());
+    }
+
+    #[test]
+    fn the_reduced_line_draws_the_same_pixels() {
+        let full = sampled_pixels();
+        let kept = same_path_in_pixels(full.iter().copied(), |p| *p);
+        for (width, opacity) in [(2, 1.0), (1, 0.55)] {
+            let a = rasterise(&polyline_svg(&full, width, opacity)).unwrap();
+            let b = rasterise(&polyline_svg(&kept, width, opacity)).unwrap();
+            let inked = a.data().chunks_exact(4).filter(|p| p[0] < 250).count();
+            let (mut differ, mut worst) = (0, 0);
+            for (p, q) in a.data().iter().zip(b.data()) {
+                let d = p.abs_diff(*q);
+                differ += usize::from(d > 0);
+                worst = worst.max(d);
+            }
+            assert!(inked > 1000, "width {width}: {inked} pixels inked");
+            assert!(
+                worst <= 2 && differ * 200 < inked,
+                "width {width}: {differ} channel values differ (worst by {worst}) of {inked} inked pixels"
+            );
+        }
+    }
+
+    #[test]
+    fn painted_taxel_squares_equal_the_rasterised_svg_rectangles() {
+        // Squares of several sides and colours, with every label of the real figure.
+        let mut squares = Vec::new();
+        for (k, side) in [1, 2, 17, 34, 69, 138].into_iter().enumerate() {
+            let v = k as f64 / 5.0;
+            squares.push((
+                110 + 150 * (k as i32 % 3),
+                60 + 150 * (k as i32 / 3),
+                side,
+                pressure_rgb(v),
+            ));
+            squares.push((
+                112 + 150 * (k as i32 % 3) + side,
+                62 + 150 * (k as i32 / 3),
+                side,
+                [150, 150, 150],
+            ));
+        }
+        let labels = vec![
+            (
+                "Taxel pressure, qp (scale 0 – 37 kPa)".to_string(),
+                (10, 10),
+                18,
+            ),
+            ("index".to_string(), (120, 38), 15),
+            ("thumb".to_string(), (270, 38), 15),
+            ("t = 0.25 s".to_string(), (8, 135), 14),
+            ("end".to_string(), (8, 285), 14),
+        ];
+        let fig = TaxelFigure {
+            size: (580, 400),
+            labels,
+            squares,
+        };
+        let reference = rasterise(&fig.svg(true).unwrap()).unwrap();
+        let mut painted = rasterise(&fig.svg(false).unwrap()).unwrap();
+        assert_ne!(painted.data(), reference.data());
+        fig.paint_squares(&mut painted);
+        assert_eq!(painted.data(), reference.data());
     }
 
     #[test]
