@@ -6,6 +6,8 @@ use crate::runner::TrialOutcome;
 use plotters::prelude::*;
 use std::path::Path;
 
+mod text;
+
 const FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
 const PADS: [RGBColor; 6] = [
     RGBColor(31, 119, 180),
@@ -31,9 +33,33 @@ fn draw(e: impl std::fmt::Display) -> PlotError {
     PlotError::Draw(e.to_string())
 }
 
-fn png(svg: &str, path: &Path) -> Result<(), PlotError> {
-    let pixmap = rasterise(&crisp_grid(&without_element_opacity(svg)))?;
-    Ok(std::fs::write(path, encode_rgb_png(&pixmap)?)?)
+/// A figure's drawing area: plotters' SVG, with the labels kept apart.
+type Area<'a> = DrawingArea<text::TextApart<'a>, plotters::coord::Shift>;
+
+/// The figure of `size` pixels that `draw_on` draws: its SVG rasterised, then its labels
+/// drawn from cached glyphs ([`text`]).
+fn figure(
+    size: (u32, u32),
+    draw_on: impl FnOnce(&Area) -> Result<(), PlotError>,
+) -> Result<resvg::tiny_skia::Pixmap, PlotError> {
+    let mut svg = String::new();
+    let labels = std::rc::Rc::new(std::cell::RefCell::new(Vec::new()));
+    {
+        let root = text::TextApart {
+            inner: SVGBackend::with_string(&mut svg, size),
+            labels: labels.clone(),
+        }
+        .into_drawing_area();
+        draw_on(&root)?;
+        root.present().map_err(draw)?;
+    }
+    let mut pixmap = rasterise(&crisp_grid(&without_element_opacity(&svg)))?;
+    text::draw_labels(&mut pixmap, &labels.borrow());
+    Ok(pixmap)
+}
+
+fn write_png(pixmap: &resvg::tiny_skia::Pixmap, path: &Path) -> Result<(), PlotError> {
+    Ok(std::fs::write(path, encode_rgb_png(pixmap)?)?)
 }
 
 /// `svg` drawn on a white pixmap of its size.
@@ -164,9 +190,7 @@ fn series_plot(
     marks: &[f64],
     path: &Path,
 ) -> Result<(), PlotError> {
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (900, 420)).into_drawing_area();
+    let pixmap = figure((900, 420), |root| {
         root.fill(&WHITE).map_err(draw)?;
         let (mut x0, mut x1, mut y0, mut y1) = (
             f64::INFINITY,
@@ -188,7 +212,7 @@ fn series_plot(
             (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
         }
         let pad = ((y1 - y0) * 0.08).max(1e-3);
-        let mut chart = ChartBuilder::on(&root)
+        let mut chart = ChartBuilder::on(root)
             .caption(title, ("sans-serif", 20))
             .margin(12)
             .x_label_area_size(40)
@@ -236,9 +260,9 @@ fn series_plot(
             .position(SeriesLabelPosition::LowerRight)
             .draw()
             .map_err(draw)?;
-        root.present().map_err(draw)?;
-    }
-    png(&svg, path)
+        Ok(())
+    })?;
+    write_png(&pixmap, path)
 }
 
 /// A taxel's colour at pressure `t` of the scale's top (clamped to [0, 1]): light grey (no
@@ -337,12 +361,7 @@ fn taxel_maps(
     let Some(fig) = TaxelFigure::of(o, pad_names, marks) else {
         return Ok(());
     };
-    let mut pixmap = rasterise(&fig.svg(false)?)?;
-    fig.paint_squares(&mut pixmap);
-    Ok(std::fs::write(
-        dir.join("taxels.png"),
-        encode_rgb_png(&pixmap)?,
-    )?)
+    write_png(&fig.render(false)?, &dir.join("taxels.png"))
 }
 
 /// The taxel figure's layout, in pixels: its size, its labels (text, left and baseline
@@ -421,17 +440,16 @@ impl TaxelFigure {
         })
     }
 
-    /// The figure as plotters draws it: the labels, and the squares too when `squares`.
-    fn svg(&self, squares: bool) -> Result<String, PlotError> {
-        let mut svg = String::new();
-        {
-            let root = SVGBackend::with_string(&mut svg, self.size).into_drawing_area();
+    /// The figure: its labels, and its squares drawn by plotters when `squares_in_svg`
+    /// (the reference), else painted ([`TaxelFigure::paint_squares`]).
+    fn render(&self, squares_in_svg: bool) -> Result<resvg::tiny_skia::Pixmap, PlotError> {
+        let mut pixmap = figure(self.size, |root| {
             root.fill(&WHITE).map_err(draw)?;
             for (text, at, size) in &self.labels {
                 root.draw(&Text::new(text.clone(), *at, ("sans-serif", *size)))
                     .map_err(draw)?;
             }
-            if squares {
+            if squares_in_svg {
                 for &(x0, y0, side, [r, g, b]) in &self.squares {
                     root.draw(&Rectangle::new(
                         [(x0, y0), (x0 + side - 1, y0 + side - 1)],
@@ -440,9 +458,12 @@ impl TaxelFigure {
                     .map_err(draw)?;
                 }
             }
-            root.present().map_err(draw)?;
+            Ok(())
+        })?;
+        if !squares_in_svg {
+            self.paint_squares(&mut pixmap);
         }
-        Ok(crisp_grid(&without_element_opacity(&svg)))
+        Ok(pixmap)
     }
 
     /// Paints the squares onto `pixmap` as the SVG's crisp rectangles rasterise: a
@@ -478,9 +499,7 @@ pub fn robustness_plot(
     series: &[CurveSeries],
     path: &Path,
 ) -> Result<(), PlotError> {
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (900, 480)).into_drawing_area();
+    let pixmap = figure((900, 480), |root| {
         root.fill(&WHITE).map_err(draw)?;
         let xs = series.iter().flat_map(|s| s.1.iter().map(|p| p.0));
         let (mut x0, mut x1) = xs.fold(x_range, |(a, b), x| (a.min(x), b.max(x)));
@@ -488,7 +507,7 @@ pub fn robustness_plot(
             (x0, x1) = (0.0, 1.0);
         }
         let pad = ((x1 - x0) * 0.05).max(1e-9 + x0.abs() * 0.05);
-        let mut chart = ChartBuilder::on(&root)
+        let mut chart = ChartBuilder::on(root)
             .caption(title, ("sans-serif", 20))
             .margin(12)
             .x_label_area_size(40)
@@ -538,9 +557,9 @@ pub fn robustness_plot(
             .position(SeriesLabelPosition::LowerLeft)
             .draw()
             .map_err(draw)?;
-        root.present().map_err(draw)?;
-    }
-    png(&svg, path)
+        Ok(())
+    })?;
+    write_png(&pixmap, path)
 }
 
 #[cfg(test)]
@@ -709,11 +728,15 @@ mod tests {
             labels,
             squares,
         };
-        let reference = rasterise(&fig.svg(true).unwrap()).unwrap();
-        let mut painted = rasterise(&fig.svg(false).unwrap()).unwrap();
-        assert_ne!(painted.data(), reference.data());
-        fig.paint_squares(&mut painted);
+        let reference = fig.render(true).unwrap();
+        let painted = fig.render(false).unwrap();
         assert_eq!(painted.data(), reference.data());
+        // The squares are there: the figure is not the labels alone.
+        let labels = TaxelFigure {
+            squares: Vec::new(),
+            ..fig
+        };
+        assert_ne!(labels.render(false).unwrap().data(), painted.data());
     }
 
     #[test]
