@@ -95,8 +95,8 @@ fn rasterise(svg: &str) -> Result<resvg::tiny_skia::Pixmap, PlotError> {
 /// loses nothing and saves tiny-skia's demultiplying copy and a quarter of the bytes to
 /// filter and compress.
 fn encode_rgb_png(pixmap: &resvg::tiny_skia::Pixmap) -> Result<Vec<u8>, PlotError> {
-    // Pixel by pixel into a buffer of the final size: a `flat_map` over the pixels'
-    // arrays compiled to about 16 instructions a pixel, most of the PNG's own cost.
+    // Pixel by pixel into a buffer of the final size (a `flat_map` over the pixels' arrays
+    // cost 1.4 M instructions more on `slip.toml`'s three plots).
     let rgba = pixmap.data();
     let mut rgb = vec![0u8; rgba.len() / 4 * 3];
     for (out, p) in rgb.chunks_exact_mut(3).zip(rgba.chunks_exact(4)) {
