@@ -361,7 +361,7 @@ fn taxel_maps(
     let Some(fig) = TaxelFigure::of(o, pad_names, marks) else {
         return Ok(());
     };
-    write_png(&fig.render(false)?, &dir.join("taxels.png"))
+    write_png(&fig.render()?, &dir.join("taxels.png"))
 }
 
 /// The taxel figure's layout, in pixels: its size, its labels (text, left and baseline
@@ -440,30 +440,21 @@ impl TaxelFigure {
         })
     }
 
-    /// The figure: its labels, and its squares drawn by plotters when `squares_in_svg`
-    /// (the reference), else painted ([`TaxelFigure::paint_squares`]).
-    fn render(&self, squares_in_svg: bool) -> Result<resvg::tiny_skia::Pixmap, PlotError> {
-        let mut pixmap = figure(self.size, |root| {
-            root.fill(&WHITE).map_err(draw)?;
-            for (text, at, size) in &self.labels {
-                root.draw(&Text::new(text.clone(), *at, ("sans-serif", *size)))
-                    .map_err(draw)?;
-            }
-            if squares_in_svg {
-                for &(x0, y0, side, [r, g, b]) in &self.squares {
-                    root.draw(&Rectangle::new(
-                        [(x0, y0), (x0 + side - 1, y0 + side - 1)],
-                        RGBColor(r, g, b).filled(),
-                    ))
-                    .map_err(draw)?;
-                }
-            }
-            Ok(())
-        })?;
-        if !squares_in_svg {
-            self.paint_squares(&mut pixmap);
-        }
+    /// The figure: its labels through plotters, then its squares painted
+    /// ([`TaxelFigure::paint_squares`]).
+    fn render(&self) -> Result<resvg::tiny_skia::Pixmap, PlotError> {
+        let mut pixmap = figure(self.size, |root| self.draw_labels(root))?;
+        self.paint_squares(&mut pixmap);
         Ok(pixmap)
+    }
+
+    fn draw_labels(&self, root: &Area) -> Result<(), PlotError> {
+        root.fill(&WHITE).map_err(draw)?;
+        for (text, at, size) in &self.labels {
+            root.draw(&Text::new(text.clone(), *at, ("sans-serif", *size)))
+                .map_err(draw)?;
+        }
+        Ok(())
     }
 
     /// Paints the squares onto `pixmap` as the SVG's crisp rectangles rasterise: a
@@ -728,15 +719,27 @@ mod tests {
             labels,
             squares,
         };
-        let reference = fig.render(true).unwrap();
-        let painted = fig.render(false).unwrap();
+        // The reference: the squares as plotters' rectangles in the SVG.
+        let reference = figure(fig.size, |root| {
+            fig.draw_labels(root)?;
+            for &(x0, y0, side, [r, g, b]) in &fig.squares {
+                root.draw(&Rectangle::new(
+                    [(x0, y0), (x0 + side - 1, y0 + side - 1)],
+                    RGBColor(r, g, b).filled(),
+                ))
+                .map_err(draw)?;
+            }
+            Ok(())
+        })
+        .unwrap();
+        let painted = fig.render().unwrap();
         assert_eq!(painted.data(), reference.data());
         // The squares are there: the figure is not the labels alone.
         let labels = TaxelFigure {
             squares: Vec::new(),
             ..fig
         };
-        assert_ne!(labels.render(false).unwrap().data(), painted.data());
+        assert_ne!(labels.render().unwrap().data(), painted.data());
     }
 
     #[test]

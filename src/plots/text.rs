@@ -22,7 +22,6 @@ use std::collections::HashMap;
 use std::rc::Rc;
 
 /// A label taken out of a figure: its text and how plotters placed it.
-#[derive(Clone)]
 pub(crate) struct Label {
     /// The text.
     pub text: String,
@@ -156,8 +155,8 @@ fn face() -> &'static ttf_parser::Face<'static> {
 /// offsets (and each size and colour) and copied everywhere else.
 const STEPS: u8 = 2;
 
-/// A glyph's mask key: glyph, font size's bits, colour, offsets in `1 / STEPS` pixels.
-type Key = (u16, u64, [u8; 4], u8, u8);
+/// A glyph's mask key: glyph, font size's bits, colour, offset in `1 / STEPS` pixels.
+type Key = (u16, u64, [u8; 4], u8);
 
 /// A filled glyph: its pixels and where its top-left pixel sits from the pen's whole pixel.
 type Mask = Option<(tiny_skia::Pixmap, i32, i32)>;
@@ -200,16 +199,13 @@ impl ttf_parser::OutlineBuilder for Outline {
     }
 }
 
-/// Glyph `g` at `scale` pixels per font unit, its origin `(fx, fy)` `1 / STEPS` pixels right of
-/// and below a whole pixel, filled with `rgba` (anti-aliased, non-zero rule).
-fn fill_glyph(g: ttf_parser::GlyphId, scale: f32, rgba: [u8; 4], fx: u8, fy: u8) -> Mask {
+/// Glyph `g` at `scale` pixels per font unit, its origin `fx / STEPS` pixels right of a
+/// whole pixel (its baseline on one), filled with `rgba` (anti-aliased, non-zero rule).
+fn fill_glyph(g: ttf_parser::GlyphId, scale: f32, rgba: [u8; 4], fx: u8) -> Mask {
     let face = face();
     let bb = face.glyph_bounding_box(g)?;
     // The mask's top-left pixel, from the pen's whole pixel; one pixel of margin.
-    let (ox, oy) = (
-        f32::from(fx) / f32::from(STEPS),
-        f32::from(fy) / f32::from(STEPS),
-    );
+    let (ox, oy) = (f32::from(fx) / f32::from(STEPS), 0.0);
     let left = (ox + f32::from(bb.x_min) * scale).floor() as i32 - 1;
     let top = (oy - f32::from(bb.y_max) * scale).floor() as i32 - 1;
     let right = (ox + f32::from(bb.x_max) * scale).ceil() as i32 + 1;
@@ -344,17 +340,17 @@ fn stamp(
     x: f32,
     y: f32,
 ) {
-    let (py, fy) = (y.round() as i32, 0);
+    let py = y.round() as i32;
     GLYPHS.with(|cache| {
         let mut cache = cache.borrow_mut();
         for &(g, pen) in glyphs {
             let qx = ((x + pen * scale) * f32::from(STEPS)).round() as i64;
             let steps = i64::from(STEPS);
             let (px, fx) = (qx.div_euclid(steps) as i32, qx.rem_euclid(steps) as u8);
-            let key = (g.0, f64::from(scale).to_bits(), rgba, fx, fy);
+            let key = (g.0, f64::from(scale).to_bits(), rgba, fx);
             let mask = cache
                 .entry(key)
-                .or_insert_with(|| fill_glyph(g, scale, rgba, fx, fy));
+                .or_insert_with(|| fill_glyph(g, scale, rgba, fx));
             if let Some((m, left, top)) = mask {
                 over(pixmap, m, |u, v| (px + *left + u, py + *top + v));
             }
