@@ -288,6 +288,8 @@ pub mod limits {
     pub const ITERATIONS: usize = 64;
     /// Range of the speculative-contact distance, m.
     pub const PREDICTION_DISTANCE: (f64, f64) = (1e-4, 0.1);
+    /// Largest `[world] mass_matrix_tolerance`: 1% (rad, or rad/s over the time step).
+    pub const MASS_MATRIX_TOLERANCE: f64 = 0.01;
     /// Largest number of physics steps of one trial (closing phase and main phase):
     /// about 2 h at 1 ms, or an hour of wall time at the slowest settings.
     pub const STEPS: f64 = 10_000_000.0;

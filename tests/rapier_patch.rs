@@ -513,3 +513,78 @@ fn the_stack_mass_matrix_lu_solves_bit_for_bit_as_nalgebras() {
         MassLu::General(_)
     ));
 }
+
+/// Relative Frobenius distance `‖a − b‖ / ‖b‖`.
+fn rel_distance(a: &DMatrix<f32>, b: &DMatrix<f32>) -> f64 {
+    let d: f64 = a
+        .iter()
+        .zip(b.iter())
+        .map(|(x, y)| ((x - y) as f64).powi(2))
+        .sum();
+    let n: f64 = b.iter().map(|y| (*y as f64).powi(2)).sum();
+    (d / n).sqrt()
+}
+
+/// `falling_chain` with joint damping, so that it swings down and comes to rest, stepped
+/// 1,500 times (one substep each) with `multibody_mass_tolerance = tol`. After each step
+/// the matrices the step used are compared with both assembled afresh (on a copy) at the
+/// state the step started from, which is what the step would have assembled with no
+/// tolerance: returns the largest relative distance of each (the augmented mass, the
+/// free-motion matrix) and the (assemblies, kept) counts.
+fn kept_mass_error(tol: f32) -> (f64, f64, (u64, u64)) {
+    let (mut pw, joints, _) = falling_chain();
+    pw.integration_parameters.num_solver_iterations = 1;
+    pw.integration_parameters.multibody_mass_tolerance = tol;
+    let (mb, _) = pw.multibody_joints.get_mut(joints[0]).expect("joint");
+    mb.damping_mut().fill(0.004);
+    let dt = pw.integration_parameters.dt;
+    let fresh = |pw: &PhysicsWorld| {
+        let (mb, _) = pw.multibody_joints.get(joints[0]).expect("joint");
+        let mut copy = mb.clone();
+        copy.assemble_mass_matrices(dt, &pw.bodies);
+        (
+            copy.augmented_mass().clone(),
+            copy.free_motion_mass().clone(),
+        )
+    };
+    let (mut worst_m, mut worst_acc) = (0.0_f64, 0.0_f64);
+    let mut before = None;
+    for _ in 0..1500 {
+        pw.step();
+        let (mb, _) = pw.multibody_joints.get(joints[0]).expect("joint");
+        if let Some((m, acc)) = &before {
+            worst_m = worst_m.max(rel_distance(mb.augmented_mass(), m));
+            worst_acc = worst_acc.max(rel_distance(mb.free_motion_mass(), acc));
+        }
+        before = Some(fresh(&pw));
+    }
+    let (mb, _) = pw.multibody_joints.get(joints[0]).expect("joint");
+    (worst_m, worst_acc, mb.mass_matrix_assemblies())
+}
+
+/// Patch 11: matrices kept under `multibody_mass_tolerance` differ from those the step
+/// would have assembled by about the tolerance (relative), and no more: the comparison is
+/// with the state of the last assembly, not of the last step, so that slow motion cannot
+/// drift the kept matrices away (comparing with the last step instead fails here, as does
+/// keeping them regardless). Measured: 0.97 and 1.19 times the tolerance at 1e-3 and
+/// 1e-2, the free-motion matrix 5e-5 from a fresh one with no tolerance (velocities read
+/// after the step instead of at the next one's start).
+#[test]
+fn kept_mass_matrices_stay_within_the_tolerance_of_the_state_they_are_used_at() {
+    let (m, acc, (assembled, kept)) = kept_mass_error(0.0);
+    assert_eq!((m, kept), (0.0, 0), "no tolerance: assembled at every step");
+    assert!(acc < 1e-4, "free-motion matrix {acc:e} from a fresh one");
+    assert_eq!(assembled, 1500);
+    for tol in [1e-3_f32, 1e-2] {
+        let (m, acc, (assembled, kept)) = kept_mass_error(tol);
+        let bound = 1.5 * tol as f64 + 1e-4;
+        assert!(
+            m <= bound && acc <= bound,
+            "tolerance {tol}: kept matrices {m:e} and {acc:e} from fresh ones (bound {bound:e})"
+        );
+        assert!(
+            kept >= 500 && assembled >= 100,
+            "tolerance {tol}: {assembled} assemblies, {kept} kept"
+        );
+    }
+}

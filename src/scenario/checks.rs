@@ -115,6 +115,14 @@ impl Scenario {
             "m",
         )?;
         within(
+            w.mass_matrix_tolerance,
+            0.0,
+            limits::MASS_MATRIX_TOLERANCE,
+            "world.mass_matrix_tolerance",
+            "a tolerance",
+            "",
+        )?;
+        within(
             w.hand_friction,
             0.0,
             limits::FRICTION,

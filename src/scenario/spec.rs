@@ -53,6 +53,9 @@ pub struct WorldSpec {
     pub hand_friction: f64,
     /// Speculative-contact distance, m, in [1e-4, 0.1] ([`WorldConfig::prediction_distance`]).
     pub prediction_distance: f64,
+    /// How far a finger's state may move before its mass matrices are reassembled, in
+    /// [0, 0.01]; 0 reassembles them every step ([`WorldConfig::mass_matrix_tolerance`]).
+    pub mass_matrix_tolerance: f64,
 }
 
 impl Default for WorldSpec {
@@ -66,6 +69,7 @@ impl Default for WorldSpec {
             friction_in_bias_pass: w.friction_in_bias_pass,
             hand_friction: w.hand_friction,
             prediction_distance: w.prediction_distance,
+            mass_matrix_tolerance: w.mass_matrix_tolerance,
         }
     }
 }
@@ -82,6 +86,7 @@ impl WorldSpec {
             friction_in_bias_pass: self.friction_in_bias_pass,
             hand_friction: self.hand_friction,
             prediction_distance: self.prediction_distance,
+            mass_matrix_tolerance: self.mass_matrix_tolerance,
             ..Default::default()
         }
     }

@@ -67,6 +67,7 @@ impl World {
         };
         ip.contact_recycling = config.contact_recycling;
         ip.length_unit = config.length_unit as f32;
+        ip.multibody_mass_tolerance = config.mass_matrix_tolerance as f32;
         ip.normalized_prediction_distance =
             (config.prediction_distance / config.length_unit) as f32;
 

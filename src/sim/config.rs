@@ -41,6 +41,13 @@ pub struct WorldConfig {
     /// Friction coefficient of the hand's surfaces (default 1.0). The effective friction
     /// of a hand–object contact is `min(hand_friction, object.friction)`.
     pub hand_friction: f64,
+    /// How far a finger's state may move before Rapier reassembles its mass matrices
+    /// (Rapier's `multibody_mass_tolerance`, tactile-grasp patch 11; default 0.001): the
+    /// matrices and their factors are kept while every joint coordinate stays within this
+    /// of its value at the last assembly (rad, or m) and every joint velocity within this
+    /// over `dt` (rad/s or m/s), so they describe a state within about 0.1% of the current
+    /// one. 0 reassembles them at every step.
+    pub mass_matrix_tolerance: f64,
     /// An optional ground plane.
     pub ground: Option<GroundConfig>,
 }
@@ -58,6 +65,7 @@ impl Default for WorldConfig {
             length_unit: 1.0,
             prediction_distance: 0.002,
             hand_friction: 1.0,
+            mass_matrix_tolerance: 0.001,
             ground: None,
         }
     }
@@ -118,6 +126,15 @@ impl WorldConfig {
             "prediction_distance",
             "a distance",
             "m",
+        )
+        .map_err(SimError::Config)?;
+        crate::validate::within(
+            self.mass_matrix_tolerance,
+            0.0,
+            crate::validate::limits::MASS_MATRIX_TOLERANCE,
+            "mass_matrix_tolerance",
+            "a tolerance",
+            "",
         )
         .map_err(SimError::Config)?;
         if !(self.hand_friction.is_finite() && self.hand_friction >= 0.0) {
