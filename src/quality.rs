@@ -167,24 +167,27 @@ fn plane<const D: usize>(pts: &[Pt], verts: &[u32]) -> Option<(Pt, f64)> {
             basis[r][k] = w[k] / n;
         }
     }
-    let mut best = ([0.0; MAX_DIM], 0.0);
-    for axis in 0..d {
-        let mut w = [0.0; MAX_DIM];
-        w[axis] = 1.0;
-        for _ in 0..2 {
-            for b in basis.iter().take(d - 1) {
-                let c = dotn::<D>(&w, b);
-                for k in 0..d {
-                    w[k] -= c * b[k];
-                }
-            }
-        }
-        let n = dotn::<D>(&w, &w).sqrt();
-        if n > best.1 {
-            best = (w, n);
+    // The coordinate axis farthest from the span: the one whose projection onto the
+    // orthonormal basis is shortest (|P e_k|² = Σ_r b_r[k]²), orthogonalised alone.
+    let mut axis = 0;
+    let mut least = f64::INFINITY;
+    for k in 0..d {
+        let p: f64 = basis.iter().take(d - 1).map(|b| b[k] * b[k]).sum();
+        if p < least {
+            (axis, least) = (k, p);
         }
     }
-    let (mut n, len) = best;
+    let mut n = [0.0; MAX_DIM];
+    n[axis] = 1.0;
+    for _ in 0..2 {
+        for b in basis.iter().take(d - 1) {
+            let c = dotn::<D>(&n, b);
+            for k in 0..d {
+                n[k] -= c * b[k];
+            }
+        }
+    }
+    let len = dotn::<D>(&n, &n).sqrt();
     if len.is_nan() || len <= 1e-9 {
         return None;
     }

@@ -455,6 +455,14 @@ fn absurd_magnitudes_and_run_lengths_are_bad_input_at_their_key() {
             ("[world]\n", "[world]\ngravity = [0.0, 0.0, -1e30]\n"),
             "world.gravity",
         ),
+        (
+            ("[world]\n", "[world]\nmass_matrix_tolerance = 0.5\n"),
+            "world.mass_matrix_tolerance",
+        ),
+        (
+            ("[world]\n", "[world]\nmass_matrix_tolerance = -1e-3\n"),
+            "world.mass_matrix_tolerance",
+        ),
     ] {
         let p = variant(|t| t.replacen(edit.0, edit.1, 1));
         let e = bad(&p);
