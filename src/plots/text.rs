@@ -205,15 +205,15 @@ fn fill_glyph(g: ttf_parser::GlyphId, scale: f32, rgba: [u8; 4], fx: u8) -> Mask
     let face = face();
     let bb = face.glyph_bounding_box(g)?;
     // The mask's top-left pixel, from the pen's whole pixel; one pixel of margin.
-    let (ox, oy) = (f32::from(fx) / f32::from(STEPS), 0.0);
+    let ox = f32::from(fx) / f32::from(STEPS);
     let left = (ox + f32::from(bb.x_min) * scale).floor() as i32 - 1;
-    let top = (oy - f32::from(bb.y_max) * scale).floor() as i32 - 1;
+    let top = (-f32::from(bb.y_max) * scale).floor() as i32 - 1;
     let right = (ox + f32::from(bb.x_max) * scale).ceil() as i32 + 1;
-    let bottom = (oy - f32::from(bb.y_min) * scale).ceil() as i32 + 1;
+    let bottom = (-f32::from(bb.y_min) * scale).ceil() as i32 + 1;
     let mut out = Outline(
         tiny_skia::PathBuilder::new(),
         ox - left as f32,
-        oy - top as f32,
+        -top as f32,
         scale,
     );
     face.outline_glyph(g, &mut out)?;

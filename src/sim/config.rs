@@ -45,8 +45,8 @@ pub struct WorldConfig {
     /// (Rapier's `multibody_mass_tolerance`, tactile-grasp patch 11; default 0.001): the
     /// matrices and their factors are kept while every joint coordinate stays within this
     /// of its value at the last assembly (rad, or m) and every joint velocity within this
-    /// over `dt` (rad/s or m/s), so they describe a state within about 0.1% of the current
-    /// one. 0 reassembles them at every step.
+    /// over `dt` (rad/s or m/s), so they differ from fresh ones by about the tolerance,
+    /// relative (0.1% at the default). 0 reassembles them at every step.
     pub mass_matrix_tolerance: f64,
     /// An optional ground plane.
     pub ground: Option<GroundConfig>,

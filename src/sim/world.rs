@@ -11,17 +11,6 @@ impl World {
         }
     }
 
-    /// How many times the hand's mass matrices were assembled and how many times a step
-    /// kept the last ones, summed over its multibodies (see
-    /// [`WorldConfig::mass_matrix_tolerance`]).
-    pub fn mass_matrix_assemblies(&self) -> (u64, u64) {
-        self.pw
-            .multibody_joints
-            .multibodies()
-            .map(|mb| mb.mass_matrix_assemblies())
-            .fold((0, 0), |(a, r), (a1, r1)| (a + a1, r + r1))
-    }
-
     /// Whether a ground is present.
     pub fn has_ground(&self) -> bool {
         self.ground.is_some()
