@@ -588,3 +588,111 @@ fn kept_mass_matrices_stay_within_the_tolerance_of_the_state_they_are_used_at() 
         );
     }
 }
+
+/// A body's world-space mass properties as a fresh computation from its local ones gives
+/// them (parry's `world_com` and `world_inv_inertia`, then the locked axes' and a
+/// non-dynamic body's rows zeroed, as upstream's `update_world_mass_properties` does), as
+/// raw bits: centre of mass, effective inverse mass, effective inverse inertia.
+fn fresh_world_mass_bits(rb: &RigidBody) -> Vec<u32> {
+    let mp = rb.mass_properties();
+    let local = &mp.local_mprops;
+    let com = local.world_com(rb.position());
+    let mut inv_mass = Vector::splat(local.inv_mass);
+    let mut i = local.world_inv_inertia(&rb.position().rotation);
+    let locked = |axis: LockedAxes| !rb.body_type().is_dynamic() || mp.flags.contains(axis);
+    if locked(LockedAxes::TRANSLATION_LOCKED_X) {
+        inv_mass.x = 0.0;
+    }
+    if locked(LockedAxes::TRANSLATION_LOCKED_Y) {
+        inv_mass.y = 0.0;
+    }
+    if locked(LockedAxes::TRANSLATION_LOCKED_Z) {
+        inv_mass.z = 0.0;
+    }
+    if locked(LockedAxes::ROTATION_LOCKED_X) {
+        (i.m11, i.m12, i.m13) = (0.0, 0.0, 0.0);
+    }
+    if locked(LockedAxes::ROTATION_LOCKED_Y) {
+        (i.m22, i.m12, i.m23) = (0.0, 0.0, 0.0);
+    }
+    if locked(LockedAxes::ROTATION_LOCKED_Z) {
+        (i.m33, i.m13, i.m23) = (0.0, 0.0, 0.0);
+    }
+    [com.x, com.y, com.z, inv_mass.x, inv_mass.y, inv_mass.z]
+        .into_iter()
+        .chain([i.m11, i.m12, i.m13, i.m22, i.m23, i.m33])
+        .map(f32::to_bits)
+        .collect()
+}
+
+/// The same, as the body holds them.
+fn held_world_mass_bits(rb: &RigidBody) -> Vec<u32> {
+    let mp = rb.mass_properties();
+    let (c, v, i) = (
+        mp.world_com,
+        mp.effective_inv_mass,
+        mp.effective_world_inv_inertia,
+    );
+    [c.x, c.y, c.z, v.x, v.y, v.z]
+        .into_iter()
+        .chain([i.m11, i.m12, i.m13, i.m22, i.m23, i.m33])
+        .map(f32::to_bits)
+        .collect()
+}
+
+/// Patch 12 returns early from `update_world_mass_properties` when its inputs equal the last
+/// call's bit for bit. A body at rest (no gravity, never asleep), whose pose never changes,
+/// is where a key missing an input would serve stale properties: its extra mass, its locked
+/// rotations, its type and a teleport are changed between steps, and after every step each
+/// body's world-space mass properties must be a fresh computation's, bit for bit (the swinging
+/// chain's links too, whose start-of-step update is the call the patch skips).
+#[test]
+fn world_mass_properties_follow_every_change_of_their_inputs() {
+    let (mut pw, _, links) = chain(4);
+    pw.integration_parameters.dt = 0.001;
+    let resting = pw.insert_body(
+        RigidBodyBuilder::dynamic()
+            .translation(Vector::new(0.0, 0.3, 0.0))
+            .rotation(Vector::new(0.2, -0.4, 0.7))
+            .can_sleep(false)
+            .build(),
+    );
+    pw.insert_collider(
+        ColliderBuilder::cuboid(0.02, 0.01, 0.005)
+            .density(900.0)
+            .build(),
+        Some(resting),
+    );
+    for h in &links {
+        *pw.bodies[*h].activation_mut() = RigidBodyActivation::cannot_sleep();
+    }
+    pw.gravity = Vector::new(0.0, 0.0, -9.81);
+    let mut bodies = links.clone();
+    bodies.push(resting);
+    let before = held_world_mass_bits(&pw.bodies[resting]);
+    for step in 0..60 {
+        let rb = &mut pw.bodies[resting];
+        match step {
+            10 => rb.set_additional_mass(0.05, true),
+            20 => rb.set_locked_axes(LockedAxes::ROTATION_LOCKED_X, true),
+            30 => rb.set_body_type(RigidBodyType::KinematicPositionBased, true),
+            35 => rb.set_body_type(RigidBodyType::Dynamic, true),
+            40 => rb.set_rotation(Rotation::from_rotation_z(0.9), true),
+            50 => rb.set_additional_mass(0.0, true),
+            _ => {}
+        }
+        // The resting body floats: gravity is cancelled on it alone.
+        rb.set_gravity_scale(0.0, true);
+        pw.step();
+        for h in &bodies {
+            let rb = &pw.bodies[*h];
+            assert_eq!(
+                held_world_mass_bits(rb),
+                fresh_world_mass_bits(rb),
+                "step {step}, body {h:?}"
+            );
+        }
+    }
+    // The changes did reach the resting body (so the comparisons above saw them).
+    assert_ne!(held_world_mass_bits(&pw.bodies[resting]), before);
+}
