@@ -641,7 +641,7 @@ fn held_world_mass_bits(rb: &RigidBody) -> Vec<u32> {
 }
 
 /// Patch 12 returns early from `update_world_mass_properties` when its inputs equal the last
-/// call's bit for bit. A body at rest (no gravity, never asleep), whose pose never changes,
+/// call's bit for bit. A body at rest (no gravity on it, never asleep), whose pose never changes,
 /// is where a key missing an input would serve stale properties: its extra mass, its locked
 /// rotations, its type and a teleport are changed between steps, and after every step each
 /// body's world-space mass properties must be a fresh computation's, bit for bit (the swinging
@@ -654,6 +654,7 @@ fn world_mass_properties_follow_every_change_of_their_inputs() {
         RigidBodyBuilder::dynamic()
             .translation(Vector::new(0.0, 0.3, 0.0))
             .rotation(Vector::new(0.2, -0.4, 0.7))
+            .gravity_scale(0.0)
             .can_sleep(false)
             .build(),
     );
@@ -681,8 +682,6 @@ fn world_mass_properties_follow_every_change_of_their_inputs() {
             50 => rb.set_additional_mass(0.0, true),
             _ => {}
         }
-        // The resting body floats: gravity is cancelled on it alone.
-        rb.set_gravity_scale(0.0, true);
         pw.step();
         for h in &bodies {
             let rb = &pw.bodies[*h];
