@@ -618,22 +618,22 @@ fn fresh_world_mass_bits(rb: &RigidBody) -> Vec<u32> {
     if locked(LockedAxes::ROTATION_LOCKED_Z) {
         (i.m33, i.m13, i.m23) = (0.0, 0.0, 0.0);
     }
-    [com.x, com.y, com.z, inv_mass.x, inv_mass.y, inv_mass.z]
-        .into_iter()
-        .chain([i.m11, i.m12, i.m13, i.m22, i.m23, i.m33])
-        .map(f32::to_bits)
-        .collect()
+    mass_bits(com, inv_mass, &i)
 }
 
 /// The same, as the body holds them.
 fn held_world_mass_bits(rb: &RigidBody) -> Vec<u32> {
     let mp = rb.mass_properties();
-    let (c, v, i) = (
+    mass_bits(
         mp.world_com,
         mp.effective_inv_mass,
-        mp.effective_world_inv_inertia,
-    );
-    [c.x, c.y, c.z, v.x, v.y, v.z]
+        &mp.effective_world_inv_inertia,
+    )
+}
+
+/// Centre of mass, inverse mass and inverse inertia as raw bits.
+fn mass_bits(com: Vector, inv_mass: Vector, i: &SdpMatrix3<f32>) -> Vec<u32> {
+    [com.x, com.y, com.z, inv_mass.x, inv_mass.y, inv_mass.z]
         .into_iter()
         .chain([i.m11, i.m12, i.m13, i.m22, i.m23, i.m33])
         .map(f32::to_bits)
